@@ -1,0 +1,205 @@
+"""Score agents on tray-collection latency: seeded episodes, per-episode metrics, mean ± 95 % CI."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import tempfile
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy import stats
+from tqdm import tqdm
+
+from envs.tray_dispatch import TrayDispatchEnv
+from harvestsim.world import ScenarioConfig
+
+from .registry import agent_class, make_agent
+
+
+@dataclass(frozen=True)
+class EvaluationSpec:
+    """What to evaluate: agent × scenario × observation source × seeds."""
+
+    agent: str = "bfl"
+    scenario: str = "polytunnel"
+    obs: str = "confusion"
+    obs_kwargs: dict[str, Any] = field(default_factory=dict)
+    episodes: int = 10
+    seed: int = 0
+    episode_s: float = 3600.0
+    decision_interval_s: float = 5.0
+
+
+@dataclass(frozen=True)
+class EvaluationResult:
+    spec: EvaluationSpec
+    episodes: list[dict[str, float]]  # one metrics dict per episode, in seed order
+
+    def summary(self) -> dict[str, dict[str, float]]:
+        """Per metric: mean, 95 % CI half-width (Student t over episodes), n (episodes with a value)."""
+        out: dict[str, dict[str, float]] = {}
+        for key in self.episodes[0]:
+            values = np.array([e[key] for e in self.episodes], dtype=float)
+            out[key] = mean_ci(values)
+        return out
+
+
+def mean_ci(values: np.ndarray, confidence: float = 0.95) -> dict[str, float]:
+    """Mean and the half-width of its ``confidence`` interval, ignoring NaNs (no CI for n < 2)."""
+    values = values[~np.isnan(values)]
+    n = values.size
+    if n == 0:
+        return {"mean": math.nan, "ci95": math.nan, "n": 0}
+    mean = float(values.mean())
+    if n < 2:
+        return {"mean": mean, "ci95": math.nan, "n": 1}
+    half = float(stats.t.ppf(0.5 + confidence / 2, n - 1) * values.std(ddof=1) / math.sqrt(n))
+    return {"mean": mean, "ci95": half, "n": n}
+
+
+def make_env(spec: EvaluationSpec, **env_kwargs: Any) -> TrayDispatchEnv:
+    """The env an agent is scored in (with the agent's own scenario overrides, e.g. NoRobots)."""
+    scenario = ScenarioConfig.preset(spec.scenario)
+    overrides = agent_class(spec.agent).picker_overrides
+    if overrides:
+        scenario = scenario.replace(pickers=scenario.pickers.replace(**overrides))
+    return TrayDispatchEnv(
+        scenario=scenario,
+        obs_source=spec.obs,
+        obs_kwargs=dict(spec.obs_kwargs),
+        episode_s=spec.episode_s,
+        decision_interval_s=spec.decision_interval_s,
+        **env_kwargs,
+    )
+
+
+def run_episode(env: TrayDispatchEnv, agent: Any, seed: int) -> dict[str, float]:
+    """Play one episode with ``agent.predict``; return its metrics dict."""
+    obs, _ = env.reset(seed=seed)
+    if hasattr(agent, "reset"):
+        agent.reset()
+    start = True
+    while True:
+        action, _ = agent.predict(obs, episode_start=np.array([start]), deterministic=True)
+        start = False
+        obs, _, terminated, truncated, info = env.step(action)
+        if terminated or truncated:
+            return info["episode_metrics"]
+
+
+def evaluate(spec: EvaluationSpec, progress: bool = True) -> EvaluationResult:
+    """Run ``spec.episodes`` episodes with seeds ``seed, seed + 1, ...``."""
+    env = make_env(spec)
+    agent = make_agent(spec.agent, env, seed=spec.seed)
+    episodes = []
+    for k in tqdm(
+        range(spec.episodes),
+        desc=f"{spec.agent} on {spec.scenario}/{spec.obs}",
+        disable=not progress,
+        unit="ep",
+        leave=False,
+    ):
+        episodes.append(run_episode(env, agent, spec.seed + k))
+    return EvaluationResult(spec, episodes)
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` via a temp file and rename, so readers never see a partial file."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", newline="") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_results(results: Sequence[EvaluationResult], out_dir: Path) -> tuple[Path, Path]:
+    """Per-episode CSV and a summary JSON for one or more evaluations; returns both paths."""
+    import io
+
+    rows = []
+    for res in results:
+        for k, ep in enumerate(res.episodes):
+            rows.append(
+                {
+                    "agent": res.spec.agent,
+                    "scenario": res.spec.scenario,
+                    "obs": res.spec.obs,
+                    "seed": res.spec.seed + k,
+                    **ep,
+                }
+            )
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=list(rows[0]))
+    writer.writeheader()
+    writer.writerows(rows)
+    csv_path, json_path = out_dir / "episodes.csv", out_dir / "summary.json"
+    atomic_write_text(csv_path, buf.getvalue())
+    summary = [
+        {
+            "agent": r.spec.agent,
+            "scenario": r.spec.scenario,
+            "obs": r.spec.obs,
+            "obs_kwargs": r.spec.obs_kwargs,
+            "episodes": r.spec.episodes,
+            "seed": r.spec.seed,
+            "metrics": r.summary(),
+        }
+        for r in results
+    ]
+    atomic_write_text(json_path, json.dumps(_json_safe(summary), indent=2) + "\n")
+    return csv_path, json_path
+
+
+def _json_safe(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_safe(v) for v in value]
+    return value
+
+
+TABLE_COLUMNS = (
+    ("latency_mean_s", "latency mean s", "{:.1f}"),
+    ("latency_p50_s", "p50 s", "{:.1f}"),
+    ("latency_p95_s", "p95 s", "{:.1f}"),
+    ("picker_efficiency", "efficiency", "{:.3f}"),
+    ("trays_per_hour", "trays/h", "{:.1f}"),
+    ("false_dispatches", "false disp.", "{:.1f}"),
+    ("open_calls", "open calls", "{:.1f}"),
+    ("manual_trays", "manual", "{:.1f}"),
+)
+
+
+def format_table(results: Sequence[EvaluationResult]) -> str:
+    """A readable table: one row per evaluation, each cell ``mean ± 95 % CI`` over episodes."""
+    header = ["agent", "obs", *(label for _, label, _ in TABLE_COLUMNS)]
+    body = []
+    for res in results:
+        summary = res.summary()
+        cells = [res.spec.agent, res.spec.obs]
+        for key, _, fmt in TABLE_COLUMNS:
+            s = summary[key]
+            if math.isnan(s["mean"]):
+                cells.append("–")
+            elif math.isnan(s["ci95"]):
+                cells.append(fmt.format(s["mean"]))
+            else:
+                cells.append(f"{fmt.format(s['mean'])} ± {fmt.format(s['ci95'])}")
+        body.append(cells)
+    widths = [max(len(row[i]) for row in [header, *body]) for i in range(len(header))]
+    lines = ["  ".join(h.ljust(w) for h, w in zip(header, widths, strict=True))]
+    lines.append("  ".join("-" * w for w in widths))
+    lines += ["  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)) for row in body]
+    return "\n".join(lines)

@@ -1,0 +1,226 @@
+"""TrayDispatch: a Gymnasium environment where agents dispatch tray-transport robots to human pickers.
+
+Each step the agent gives every robot an order (0 = keep its plan / go home, i = serve picker i), then the
+world runs ``decision_interval_s`` of ticks while the observation source reports FL labels per frame.
+Reward: minus the picker waiting seconds in the step, minus ``distance_weight`` × robot metres.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from harvestsim.errors import ConfigError
+from harvestsim.observations import ObservationSource, make_source
+from harvestsim.world import PickerState, RobotState, ScenarioConfig, World
+
+from .layout import PICKER_FEATURES, ROBOT_FEATURES, TIME_SCALE_S, ObservationLayout, route_distance
+from .perceived import PerceivedPickers
+
+_WAITING = (PickerState.TRAY_FULL, PickerState.MANUAL_TRANSPORT)
+
+
+class TrayDispatchEnv(gym.Env):
+    """Robot dispatch around pickers; see ``envs.layout`` for the observation layout."""
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array", "ansi"], "render_fps": 4}
+
+    def __init__(
+        self,
+        scenario: str | ScenarioConfig = "polytunnel",
+        obs_source: str | ObservationSource = "confusion",
+        obs_kwargs: dict[str, Any] | None = None,
+        episode_s: float = 3600.0,
+        decision_interval_s: float = 5.0,
+        distance_weight: float = 0.01,
+        dict_observation: bool = False,
+        record_events: bool = False,
+        render_mode: str | None = None,
+    ) -> None:
+        super().__init__()
+        self.scenario = ScenarioConfig.preset(scenario) if isinstance(scenario, str) else scenario
+        if self.scenario.robots.n_robots < 1:
+            raise ConfigError(
+                "TrayDispatchEnv needs scenario.robots.n_robots >= 1 (use the NoRobots agent instead)"
+            )
+        ticks = decision_interval_s / self.scenario.tick_s
+        if decision_interval_s <= 0 or abs(ticks - round(ticks)) > 1e-9:
+            raise ConfigError(
+                f"decision_interval_s = {decision_interval_s!r} must be a positive multiple of the tick "
+                f"({self.scenario.tick_s} s)"
+            )
+        if not decision_interval_s <= episode_s <= 7 * 24 * 3600:
+            raise ConfigError(
+                f"episode_s = {episode_s!r} is outside the allowed range [{decision_interval_s}, 604800]"
+            )
+        if not 0.0 <= distance_weight <= 100.0:
+            raise ConfigError(f"distance_weight = {distance_weight!r} is outside the allowed range [0, 100]")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ConfigError(f"render_mode = {render_mode!r} (allowed: None, 'rgb_array', 'ansi')")
+        self.source = (
+            make_source(obs_source, **(obs_kwargs or {})) if isinstance(obs_source, str) else obs_source
+        )
+        self.ticks_per_step = round(ticks)
+        self.episode_s = float(episode_s)
+        self.decision_interval_s = float(decision_interval_s)
+        self.distance_weight = float(distance_weight)
+        self.dict_observation = dict_observation
+        self.record_events = record_events
+        self.render_mode = render_mode
+        n_p, n_r = self.scenario.pickers.n_pickers, self.scenario.robots.n_robots
+        self.n_pickers, self.n_robots = n_p, n_r
+        self.world = World(self.scenario, np.random.default_rng(0), record_events=record_events)
+        self.layout = ObservationLayout(n_p, n_r, self.world.field, self.scenario.robots.capacity_trays)
+        self.action_space = spaces.MultiDiscrete(np.full(n_r, n_p + 1, dtype=np.int64))
+        flat = spaces.Box(0.0, 1.0, shape=(self.layout.size,), dtype=np.float32)
+        if dict_observation:
+            self.observation_space = spaces.Dict(
+                {
+                    # 1-D per key (SB3 wants flat vectors): row-major, one block of features per picker / robot
+                    "pickers": spaces.Box(0.0, 1.0, shape=(n_p * len(PICKER_FEATURES),), dtype=np.float32),
+                    "robots": spaces.Box(0.0, 1.0, shape=(n_r * len(ROBOT_FEATURES),), dtype=np.float32),
+                    "shift": spaces.Box(0.0, 1.0, shape=(1,), dtype=np.float32),
+                }
+            )
+        else:
+            self.observation_space = flat
+        self.perceived = PerceivedPickers(n_p, self.scenario.fps, self.decision_interval_s)
+        self._frames_per_tick = self.scenario.frames_per_tick
+        self._codes = np.zeros((n_p, self.ticks_per_step), dtype=np.int8)
+        self._obs = np.zeros(self.layout.size, dtype=np.float32)
+        self._last_collection = np.zeros(n_p)
+        self._counters = {"invalid_actions": 0, "conflicts": 0}
+
+    # ------------------------------------------------------------------------------------- gym API
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        world_rng, source_rng = self.np_random.spawn(2)
+        self.world = World(self.scenario, world_rng, record_events=self.record_events)
+        self.source.reset(self.world, source_rng)
+        # The shift starts mid-way through each tray; assume what was picked so far was perceived correctly.
+        self.perceived.reset(picked_s=np.array([p.tray_fill_s for p in self.world.pickers]))
+        self._last_collection = np.array([p.last_collection_s for p in self.world.pickers])
+        self._counters = {"invalid_actions": 0, "conflicts": 0}
+        return self._observation(), self._info(final=False)
+
+    def step(self, action):
+        self._apply(np.asarray(action).reshape(-1))
+        world = self.world
+        pickers = world.pickers
+        start_t = world.time_s
+        start_dist = sum(r.distance_m for r in world.robots)
+        codes = self._codes
+        waiting = 0
+        for k in range(self.ticks_per_step):
+            codes[:, k] = [p.activity_code for p in pickers]
+            world.step()
+            waiting += sum(p.state in _WAITING for p in pickers)
+        fl = self.source.observe(codes)
+        collections = np.array([p.last_collection_s for p in pickers])
+        collected = collections != self._last_collection
+        self._last_collection = collections
+        frame = np.where(collected, np.rint((collections - start_t) / world.dt) * self._frames_per_tick, -1)
+        self.perceived.update(fl, frame.astype(np.int64))
+        metres = sum(r.distance_m for r in world.robots) - start_dist
+        reward = -(waiting * world.dt + self.distance_weight * metres)
+        terminated = world.time_s >= self.episode_s - 1e-9
+        return self._observation(), float(reward), bool(terminated), False, self._info(final=terminated)
+
+    def action_masks(self) -> np.ndarray:
+        """Flat bool mask of length sum(nvec): per robot, [keep plan] + [may serve picker i]."""
+        w = self.world
+        mask = np.zeros((self.n_robots, self.n_pickers + 1), dtype=bool)
+        mask[:, 0] = True
+        for j in range(self.n_robots):
+            for i in range(self.n_pickers):
+                mask[j, i + 1] = w.can_dispatch(j, i)
+        return mask.reshape(-1)
+
+    def render(self):
+        from .rendering import render_ansi, render_rgb
+
+        if self.render_mode == "rgb_array":
+            return render_rgb(self.world, self.perceived)
+        if self.render_mode == "ansi":
+            return render_ansi(self.world, self.perceived)
+        return None
+
+    # ------------------------------------------------------------------------------------ internals
+    def _apply(self, action: np.ndarray) -> None:
+        """Apply one order per robot; invalid orders are ignored and counted, conflicts go to the nearest robot."""
+        w = self.world
+        if action.shape != (self.n_robots,):
+            self._counters["invalid_actions"] += 1
+            return
+        wanted: dict[int, list[int]] = {}
+        for j, a in enumerate(action.tolist()):
+            a = int(a)
+            if a == 0:
+                continue
+            if not 1 <= a <= self.n_pickers or not w.can_dispatch(j, a - 1):
+                self._counters["invalid_actions"] += 1
+                continue
+            wanted.setdefault(a - 1, []).append(j)
+        for i, robots in wanted.items():
+            if len(robots) > 1:
+                self._counters["conflicts"] += len(robots) - 1
+                p = w.pickers[i]
+                robots.sort(
+                    key=lambda j: (
+                        j != p.assigned_robot,
+                        w.field.distance(w.robots[j].position, p.position),
+                        j,
+                    )
+                )
+            w.dispatch(robots[0], i)
+
+    def _observation(self):
+        w, per, obs = self.world, self.perceived, self._obs
+        n_p, n_r = self.n_pickers, self.n_robots
+        f_p, f_r = len(PICKER_FEATURES), len(ROBOT_FEATURES)
+        cfg = self.scenario.field
+        lane, row_len = cfg.head_lane_length_m, cfg.row_length_m
+        pick = obs[: n_p * f_p].reshape(n_p, f_p)
+        bfl = per.bfl
+        pick[:, 0] = np.where(bfl < 0, 0.5, bfl == 0)
+        pick[:, 1] = per.np_share
+        pick[:, 2] = np.minimum(per.np_run_s / TIME_SCALE_S, 1.0)
+        pick[:, 3] = np.minimum((w.time_s - self._last_collection) / TIME_SCALE_S, 1.0)
+        pick[:, 4] = np.minimum(per.picked_s / TIME_SCALE_S, 1.0)
+        px = np.array([p.position.x for p in w.pickers])
+        py = np.array([p.position.y for p in w.pickers])
+        rx = np.array([r.position.x for r in w.robots])
+        ry = np.array([r.position.y for r in w.robots])
+        pick[:, 5] = (
+            route_distance(rx[:, None], ry[:, None], px[None, :], py[None, :]).min(axis=0)
+            / w.field.max_route_m
+        )
+        pick[:, 6] = [p.assigned_robot >= 0 for p in w.pickers]
+        pick[:, 7] = px / lane
+        pick[:, 8] = py / row_len
+        pick[:, 9] = per.miss_share
+        rob = obs[n_p * f_p : n_p * f_p + n_r * f_r].reshape(n_r, f_r)
+        rob[:] = 0.0
+        cap = self.scenario.robots.capacity_trays
+        rob[:, 0] = rx / lane
+        rob[:, 1] = ry / row_len
+        for j, r in enumerate(w.robots):
+            rob[j, 2 + int(r.state)] = 1.0
+            rob[j, 2 + len(RobotState)] = (r.target_picker + 1) / n_p
+            rob[j, 3 + len(RobotState)] = r.load / cap
+        obs[-1] = min(w.time_s / self.episode_s, 1.0)
+        np.clip(obs, 0.0, 1.0, out=obs)
+        if self.dict_observation:
+            return {"pickers": pick.reshape(-1).copy(), "robots": rob.reshape(-1).copy(), "shift": obs[-1:].copy()}
+        return obs.copy()
+
+    def _info(self, final: bool) -> dict[str, Any]:
+        info: dict[str, Any] = {"time_s": self.world.time_s, **self._counters}
+        if final:
+            metrics = self.world.metrics().as_dict()
+            metrics.update(self._counters)
+            info["episode_metrics"] = metrics
+        return info

@@ -1,0 +1,161 @@
+"""Activity observation sources: per tick and picker, frame-level (FL) labels at the video rate.
+
+FL codes are int8: 1 = Picking (P), 0 = Not Picking (NP), -1 = no detection (``MISSING_LABEL``).
+The batch-frame-level (BFL) label is the seed paper's rolling mode of the last 5 FL labels:
+P → "Wait to Finish", NP → "Call a robot".
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from harvestsim.activity import ACTIVITY_CODES, MISSING_LABEL, Activity
+from harvestsim.errors import ConfigError
+from harvestsim.world.simulation import World
+
+BFL_WINDOW = 5
+PICKING_CODE = ACTIVITY_CODES[Activity.PICKING]
+WAIT_TO_FINISH = "Wait to Finish"
+CALL_A_ROBOT = "Call a robot"
+
+
+class ObservationSource(Protocol):
+    """Turns ground-truth activity into what perception reports, a batch of ticks at a time.
+
+    ``observe`` gets the true sub-activity code of every picker for each of the coming ticks (constant within
+    a tick) and returns the FL labels of every frame of those ticks, in order.
+    """
+
+    name: str
+
+    def reset(self, world: World, rng: np.random.Generator) -> None:
+        """Start an episode on ``world``; all randomness must come from ``rng``."""
+
+    def observe(self, activity_codes: np.ndarray) -> np.ndarray:
+        """``activity_codes`` (n_pickers, n_ticks) int8 → FL labels (n_pickers, n_ticks * frames_per_tick) int8."""
+
+
+class OracleSource:
+    """Perfect perception: FL = ground truth."""
+
+    name = "oracle"
+
+    def reset(self, world: World, rng: np.random.Generator) -> None:
+        self._frames = world.scenario.frames_per_tick
+
+    def observe(self, activity_codes: np.ndarray) -> np.ndarray:
+        truth = (activity_codes == PICKING_CODE).astype(np.int8)
+        return np.repeat(truth, self._frames, axis=1)
+
+
+@dataclass(frozen=True)
+class ConfusionConfig:
+    """A perception model by its rates: sensitivity = P(FL=P | truth P), specificity = P(FL=NP | truth NP).
+
+    ``persistence`` is the per-frame probability of keeping the previous error state, so errors come in runs
+    (mean run ≈ 1 / ((1 - persistence) · (1 - error rate)) frames) while the long-run rates stay exact.
+    """
+
+    sensitivity: float = 0.9
+    specificity: float = 0.9
+    persistence: float = 0.8
+
+    def __post_init__(self) -> None:
+        for name in ("sensitivity", "specificity"):
+            value = getattr(self, name)
+            if not 0.0 <= value <= 1.0:
+                raise ConfigError(f"ConfusionConfig.{name} = {value!r} is outside the allowed range [0, 1]")
+        if not 0.0 <= self.persistence < 1.0:
+            raise ConfigError(
+                f"ConfusionConfig.persistence = {self.persistence!r} is outside the allowed range [0, 1)"
+            )
+
+
+class ConfusionSource:
+    """FL sampled from ground truth through a two-state Markov error process per picker."""
+
+    name = "confusion"
+
+    def __init__(self, config: ConfusionConfig | None = None, **kwargs: float) -> None:
+        self.config = config or ConfusionConfig(**kwargs)
+
+    def reset(self, world: World, rng: np.random.Generator) -> None:
+        n = len(world.pickers)
+        self._rng = rng
+        self._frames = world.scenario.frames_per_tick
+        self._error = np.zeros(n, dtype=bool)
+        self._last_truth = np.zeros(n, dtype=bool)
+        self._started = False
+
+    def observe(self, activity_codes: np.ndarray) -> np.ndarray:
+        c = self.config
+        truth = np.repeat(activity_codes == PICKING_CODE, self._frames, axis=1)  # (n, frames)
+        n, f = truth.shape
+        p_error = np.where(truth, 1.0 - c.sensitivity, 1.0 - c.specificity)
+        resample = self._rng.random((n, f)) >= c.persistence
+        previous = np.concatenate([self._last_truth[:, None], truth[:, :-1]], axis=1)
+        resample |= truth != previous  # a new class starts its errors from the marginal rate
+        if not self._started:
+            resample[:, 0] = True
+            self._started = True
+        draws = self._rng.random((n, f)) < p_error
+        cols = np.arange(f)
+        last = np.maximum.accumulate(np.where(resample, cols, -1), axis=1)
+        error = np.where(
+            last >= 0, np.take_along_axis(draws, np.maximum(last, 0), axis=1), self._error[:, None]
+        )
+        self._error = error[:, -1].copy()
+        self._last_truth = truth[:, -1].copy()
+        return (truth ^ error).astype(np.int8)
+
+
+_SOURCES: dict[str, Callable[..., ObservationSource]] = {
+    "oracle": OracleSource,
+    "confusion": ConfusionSource,
+}
+
+
+def register_source(name: str, factory: Callable[..., ObservationSource]) -> None:
+    """Make an observation source available by name (later packages add video replay this way)."""
+    _SOURCES[name] = factory
+
+
+def available_sources() -> tuple[str, ...]:
+    return tuple(_SOURCES)
+
+
+def make_source(name: str, **kwargs: object) -> ObservationSource:
+    """Build an observation source by name; unknown names raise ConfigError listing the known ones."""
+    if name not in _SOURCES:
+        raise ConfigError(f"unknown observation source {name!r} (allowed: {', '.join(_SOURCES)})")
+    return _SOURCES[name](**kwargs)
+
+
+def rolling_mode(fl: np.ndarray, window: int = BFL_WINDOW, initial: int = MISSING_LABEL) -> np.ndarray:
+    """Per-frame BFL labels: the mode of the last ``window`` FL labels (missing ones ignored).
+
+    ``fl`` has frames on its last axis. A tie (possible only with missing labels) keeps the previous BFL;
+    before any label is seen the BFL is ``initial``.
+    """
+    fl = np.asarray(fl, dtype=np.int8)
+    p = np.cumsum(fl == 1, axis=-1)
+    q = np.cumsum(fl == 0, axis=-1)
+    pad = np.zeros((*fl.shape[:-1], window), dtype=p.dtype)
+    p_win = p - np.concatenate([pad, p], axis=-1)[..., : fl.shape[-1]]
+    q_win = q - np.concatenate([pad, q], axis=-1)[..., : fl.shape[-1]]
+    decided = np.where(p_win > q_win, 1, np.where(q_win > p_win, 0, -2)).astype(np.int8)
+    out = np.empty_like(decided)
+    prev = np.full(fl.shape[:-1], initial, dtype=np.int8)
+    for t in range(fl.shape[-1]):  # forward-fill ties; ties are rare, so this loop is cheap per call
+        prev = np.where(decided[..., t] == -2, prev, decided[..., t])
+        out[..., t] = prev
+    return out
+
+
+def bfl_decision(label: int) -> str:
+    """The paper's MCM output for a BFL label."""
+    return WAIT_TO_FINISH if label == 1 else CALL_A_ROBOT

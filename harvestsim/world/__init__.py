@@ -1,0 +1,41 @@
+"""The harvest world model: field, pickers, robots, trays and latency metrics (no Gymnasium here)."""
+
+from .config import (
+    FAST,
+    MEDIUM,
+    PICKER_CLASSES,
+    SLOW,
+    FieldConfig,
+    PickerClass,
+    PickerConfig,
+    RobotConfig,
+    ScenarioConfig,
+)
+from .entities import Picker, PickerState, Robot, RobotState
+from .field import FieldMap, Position
+from .metrics import EpisodeMetrics
+from .simulation import Event, World
+from .timelines import PickerTimeline, simulate_activity_timelines
+
+__all__ = [
+    "FAST",
+    "MEDIUM",
+    "PICKER_CLASSES",
+    "SLOW",
+    "EpisodeMetrics",
+    "Event",
+    "FieldConfig",
+    "FieldMap",
+    "Picker",
+    "PickerClass",
+    "PickerConfig",
+    "PickerState",
+    "PickerTimeline",
+    "Position",
+    "Robot",
+    "RobotConfig",
+    "RobotState",
+    "ScenarioConfig",
+    "World",
+    "simulate_activity_timelines",
+]

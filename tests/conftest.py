@@ -1,0 +1,30 @@
+"""Shared fixtures: small hand-checkable scenarios."""
+
+from __future__ import annotations
+
+import pytest
+
+from harvestsim.world import FieldConfig, PickerClass, PickerConfig, RobotConfig, ScenarioConfig
+
+# A picker that stands still and fills a tray in exactly 100 s of picking, walking at 1 m/s.
+STEADY = PickerClass(
+    "steady", fill_time_mean_s=100.0, fill_time_std_s=0.0, picking_speed_mps=0.0, walking_speed_mps=1.0
+)
+
+
+def one_picker_scenario(n_robots: int = 1, manual_wait_s: float = float("inf")) -> ScenarioConfig:
+    """One 100 m row (entrance at x = 5 m), station at x = 0, a still picker at the row entrance (tests move it)."""
+    return ScenarioConfig(
+        name="hand",
+        field=FieldConfig(n_rows=1, row_length_m=100.0, head_lane_margin_m=5.0, station_positions_m=(0.0,)),
+        pickers=PickerConfig(
+            n_pickers=1, class_mix=(STEADY,), walk_rate_per_h=0.0, break_rate_per_h=0.0, turn_duration_s=0.0,
+            manual_wait_s=manual_wait_s, start_spread=0.0, start_position_spread=0.0, exchange_time_s=10.0,
+        ),
+        robots=RobotConfig(n_robots=n_robots, speed_mps=1.0, capacity_trays=1, unload_time_s=10.0),
+    )
+
+
+@pytest.fixture
+def hand_scenario() -> ScenarioConfig:
+    return one_picker_scenario()

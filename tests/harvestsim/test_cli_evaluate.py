@@ -1,0 +1,53 @@
+"""`harvestsim evaluate` end to end: table, CSV/JSON outputs, one-line errors with exit code 2."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from harvestsim.cli import main
+
+
+def test_evaluate_writes_table_csv_and_json(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "run"
+    rc = main(["evaluate", "--agent", "bfl:lexicographical", "--scenario", "paper", "--obs", "confusion",
+               "--sensitivity", "0.8", "--episodes", "2", "--shift-minutes", "10", "--no-progress", "--out", str(out)])
+    assert rc == 0
+    printed = capsys.readouterr().out
+    assert "latency mean s" in printed and "bfl:lexicographical" in printed and "±" in printed
+    rows = list(csv.DictReader((out / "episodes.csv").open()))
+    assert [int(r["seed"]) for r in rows] == [0, 1]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary[0]["obs_kwargs"] == {"sensitivity": 0.8}
+    assert summary[0]["metrics"]["picker_efficiency"]["n"] == 2
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--agent", "genius"], "unknown agent 'genius'"),
+        (["--scenario", "mars"], "unknown scenario preset 'mars'"),
+        (["--obs", "oracle", "--specificity", "0.5"], "applies only to --obs confusion"),
+        (["--sensitivity", "1.2"], "ConfusionConfig.sensitivity = 1.2"),
+        (["--episodes", "0"], "--episodes must be >= 1"),
+        (["--episodes", "many"], "invalid int value"),
+        (["--shift-minutes", "-1"], "episode_s"),
+    ],
+)
+def test_bad_arguments_give_one_line_and_exit_2(args: list[str], message: str) -> None:
+    proc = subprocess.run([sys.executable, "-m", "harvestsim", "evaluate", *args, "--no-progress"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2
+    err = proc.stderr.strip()
+    assert message in err and "Traceback" not in err and len(err.splitlines()) == 1
+
+
+def test_help_everywhere() -> None:
+    for args in (["--help"], ["evaluate", "--help"]):
+        proc = subprocess.run([sys.executable, "-m", "harvestsim", *args], capture_output=True, text=True)
+        assert proc.returncode == 0 and "usage:" in proc.stdout
