@@ -19,6 +19,7 @@ class PerceivedPickers:
 
     def __init__(self, n_pickers: int, fps: float, step_s: float, window_s: float = 30.0) -> None:
         self.fps = fps
+        self.step_s = step_s
         self.window_steps = max(1, math.ceil(window_s / step_s - 1e-9))
         self.n = n_pickers
         self.reset()
@@ -40,43 +41,28 @@ class PerceivedPickers:
         ``collected_frame[i]`` is the first frame after picker i's tray was taken away in this step, or -1.
         """
         is_p = fl == 1
-        is_np = fl == 0
         n_frames = fl.shape[1]
         for i in np.flatnonzero(collected_frame >= 0):
             k = int(collected_frame[i])
             self.picked_per_tray[i].append(float(self.picked_s[i] + is_p[i, :k].sum() / self.fps))
             self.picked_s[i] = -is_p[i, :k].sum() / self.fps  # the frames before the collection don't count
-        n_p = is_p.sum(axis=1)
-        n_np = is_np.sum(axis=1)
+        n_p = np.count_nonzero(is_p, axis=1)
+        n_np = np.count_nonzero(fl == 0, axis=1)
         self.picked_s += n_p / self.fps
         counts = self._counts[self._pos]
         counts[0] = n_np
         counts[1] = n_p + n_np
         counts[2] = n_frames - n_p - n_np
         self._pos = (self._pos + 1) % self.window_steps
-        # BFL per frame (rolling mode of 5, ties keep the previous decision) — only its trailing NP run matters.
-        labels = np.concatenate([self.last_labels, fl], axis=1)
-        cp = np.cumsum(labels == 1, axis=1)
-        cq = np.cumsum(labels == 0, axis=1)
-        p_win = cp[:, BFL_WINDOW:] - cp[:, :-BFL_WINDOW]
-        q_win = cq[:, BFL_WINDOW:] - cq[:, :-BFL_WINDOW]
-        says_p = p_win > q_win
-        says_np = q_win > p_win
-        decided = says_p | says_np
-        has_decision = decided.any(axis=1)
-        last_idx = n_frames - 1 - np.argmax(decided[:, ::-1], axis=1)
-        last_val = np.where(says_p[np.arange(self.n), last_idx], 1, 0)
-        new_bfl = np.where(has_decision, last_val, self.bfl).astype(np.int8)
-        # NP run: frames since the last frame whose BFL said P (ties continue a run)
-        p_anywhere = says_p.any(axis=1)
-        trailing = np.argmax(says_p[:, ::-1], axis=1)
-        continuing = np.where(
-            self.bfl == 0, self.np_run_s * self.fps + n_frames, n_frames - np.argmax(says_np, axis=1)
-        )
-        run_frames = np.where(p_anywhere, trailing, continuing)
-        self.np_run_s = np.where(new_bfl == 0, run_frames / self.fps, 0.0)
-        self.bfl = new_bfl
-        self.last_labels = labels[:, -BFL_WINDOW:]
+        # BFL = rolling mode of the last 5 FL labels (ties keep the previous decision), read at the step's end.
+        tail = fl[:, -BFL_WINDOW:] if n_frames >= BFL_WINDOW else np.concatenate([self.last_labels, fl], axis=1)
+        tail = tail[:, -BFL_WINDOW:]
+        p = np.count_nonzero(tail == 1, axis=1)
+        q = np.count_nonzero(tail == 0, axis=1)
+        self.bfl = np.where(p > q, 1, np.where(q > p, 0, self.bfl)).astype(np.int8)
+        # NP run, to the decision step: steps in a row whose closing BFL said NP, times the step length.
+        self.np_run_s = np.where(self.bfl == 0, self.np_run_s + self.step_s, 0.0)
+        self.last_labels = tail
 
     @property
     def np_share(self) -> np.ndarray:

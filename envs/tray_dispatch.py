@@ -15,12 +15,10 @@ from gymnasium import spaces
 
 from harvestsim.errors import ConfigError
 from harvestsim.observations import ObservationSource, make_source
-from harvestsim.world import PickerState, RobotState, ScenarioConfig, World
+from harvestsim.world import RobotState, ScenarioConfig, World
 
 from .layout import PICKER_FEATURES, ROBOT_FEATURES, TIME_SCALE_S, ObservationLayout, route_distance
 from .perceived import PerceivedPickers
-
-_WAITING = (PickerState.TRAY_FULL, PickerState.MANUAL_TRANSPORT)
 
 
 class TrayDispatchEnv(gym.Env):
@@ -90,6 +88,7 @@ class TrayDispatchEnv(gym.Env):
         self.perceived = PerceivedPickers(n_p, self.scenario.fps, self.decision_interval_s)
         self._frames_per_tick = self.scenario.frames_per_tick
         self._codes = np.zeros((n_p, self.ticks_per_step), dtype=np.int8)
+        self._robot_ids = np.arange(n_r)
         self._obs = np.zeros(self.layout.size, dtype=np.float32)
         self._last_collection = np.zeros(n_p)
         self._counters = {"invalid_actions": 0, "conflicts": 0}
@@ -116,8 +115,7 @@ class TrayDispatchEnv(gym.Env):
         waiting = 0
         for k in range(self.ticks_per_step):
             codes[:, k] = [p.activity_code for p in pickers]
-            world.step()
-            waiting += sum(p.state in _WAITING for p in pickers)
+            waiting += world.step()
         fl = self.source.observe(codes)
         collections = np.array([p.last_collection_s for p in pickers])
         collected = collections != self._last_collection
@@ -131,12 +129,12 @@ class TrayDispatchEnv(gym.Env):
 
     def action_masks(self) -> np.ndarray:
         """Flat bool mask of length sum(nvec): per robot, [keep plan] + [may serve picker i]."""
-        w = self.world
-        mask = np.zeros((self.n_robots, self.n_pickers + 1), dtype=bool)
+        robot_ok, picker_ok, assigned = self.world.dispatch_options()
+        mask = np.empty((self.n_robots, self.n_pickers + 1), dtype=bool)
         mask[:, 0] = True
-        for j in range(self.n_robots):
-            for i in range(self.n_pickers):
-                mask[j, i + 1] = w.can_dispatch(j, i)
+        free_picker = picker_ok & (assigned < 0)
+        mask[:, 1:] = robot_ok[:, None] & (free_picker[None, :] | (assigned[None, :] == self._robot_ids[:, None]))
+        mask[:, 1:] &= picker_ok[None, :]
         return mask.reshape(-1)
 
     def render(self):

@@ -7,16 +7,18 @@ RASberry DES topological maps.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from .config import FieldConfig
 
 _EPS = 1e-9
 
 
-@dataclass(frozen=True, slots=True)
-class Position:
-    """A point of the fork map: ``x`` along the head lane, ``y`` metres into the row at ``x`` (0 = head lane)."""
+class Position(NamedTuple):
+    """A point of the fork map: ``x`` along the head lane, ``y`` metres into the row at ``x`` (0 = head lane).
+
+    A NamedTuple rather than a dataclass: positions are made every tick for every moving entity.
+    """
 
     x: float
     y: float = 0.0

@@ -17,6 +17,9 @@ from .field import FieldMap, Position
 from .metrics import EpisodeMetrics
 
 _EPS = 1e-6
+_DISPATCHABLE = frozenset((RobotState.IDLE, RobotState.TO_PICKER, RobotState.TO_STATION))
+_UNSERVABLE = frozenset((PickerState.EXCHANGE, PickerState.MANUAL_RETURN))
+_WAITING = frozenset((PickerState.TRAY_FULL, PickerState.MANUAL_TRANSPORT))  # a full tray blocks the picker
 
 
 @dataclass(frozen=True, slots=True)
@@ -97,13 +100,22 @@ class World:
         and no other robot is already assigned to that picker."""
         r = self.robots[robot]
         p = self.pickers[picker]
-        if r.load >= self.scenario.robots.capacity_trays:
+        if r.load >= self.scenario.robots.capacity_trays or r.state not in _DISPATCHABLE:
             return False
-        if r.state not in (RobotState.IDLE, RobotState.TO_PICKER, RobotState.TO_STATION):
-            return False
-        if p.state is PickerState.EXCHANGE or p.state is PickerState.MANUAL_RETURN:
+        if p.state in _UNSERVABLE:
             return False
         return p.assigned_robot in (-1, robot)
+
+    def dispatch_options(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Vectorised ``can_dispatch``: (robot may take an order, picker may be served, assigned robot or -1).
+
+        ``can_dispatch(j, i) == robot_ok[j] and picker_ok[i] and assigned[i] in (-1, j)``.
+        """
+        cap = self.scenario.robots.capacity_trays
+        robot_ok = np.array([r.load < cap and r.state in _DISPATCHABLE for r in self.robots], dtype=bool)
+        picker_ok = np.array([p.state not in _UNSERVABLE for p in self.pickers], dtype=bool)
+        assigned = np.array([p.assigned_robot for p in self.pickers], dtype=np.int64)
+        return robot_ok, picker_ok, assigned
 
     def dispatch(self, robot: int, picker: int) -> bool:
         """Send ``robot`` to ``picker``; returns False (and changes nothing) when not allowed."""
@@ -144,14 +156,15 @@ class World:
             self._robot_goal[r.index] = self.field.nearest_station(r.position)
 
     # ------------------------------------------------------------------------------------------ tick
-    def step(self) -> None:
-        """Advance the world by one tick."""
+    def step(self) -> int:
+        """Advance the world by one tick; returns how many pickers were left waiting for their tray's removal."""
         dt = self.dt
         self.time_s += dt
         for p in self.pickers:
             self._step_picker(p, dt)
         for r in self.robots:
             self._step_robot(r, dt)
+        return sum(p.state in _WAITING for p in self.pickers)
 
     def _step_picker(self, p: Picker, dt: float) -> None:
         state = p.state
