@@ -1,5 +1,9 @@
 # Two commands: `make run` (the main job) and `make test` (the whole suite). Both set up .venv when missing.
+SHELL := /bin/bash
+.SHELLFLAGS := -eu -o pipefail -c
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
+# pip warns about every local index folder it skips; keep real errors, drop that noise
+QUIET_PIP := 2>&1 | { grep -v "is ignored: it is neither a file nor a directory" || true; }
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
@@ -9,13 +13,13 @@ STAMP := $(VENV)/.installed-stamp
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	@echo "Installing torch first (pip takes the wheels from this machine's disk), then the project..."
-	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q "torch==2.14.1" "torchvision==0.29.1"
-	$(PY) -m pip install -q -e ".[test]"
+	$(PY) -m pip install -q --upgrade pip $(QUIET_PIP)
+	$(PY) -m pip install -q "torch==2.14.1" "torchvision==0.29.1" $(QUIET_PIP)
+	$(PY) -m pip install -q -e ".[test]" $(QUIET_PIP)
 	@touch $(STAMP)
 
 run: $(STAMP)
-	$(VENV)/bin/harvestsim evaluate --agent bfl --scenario polytunnel --obs confusion --episodes 5 --seed 0
+	$(VENV)/bin/harvestsim benchmark
 
 test: $(STAMP)
 	$(VENV)/bin/ruff check .

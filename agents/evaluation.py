@@ -80,7 +80,7 @@ def make_env(spec: EvaluationSpec, **env_kwargs: Any) -> TrayDispatchEnv:
 
 
 def run_episode(env: TrayDispatchEnv, agent: Any, seed: int) -> dict[str, float]:
-    """Play one episode with ``agent.predict``; return its metrics dict."""
+    """Play one episode with ``agent.predict``; return its metrics dict (per-tray latencies: ``env.world``)."""
     obs, _ = env.reset(seed=seed)
     if hasattr(agent, "reset"):
         agent.reset()
@@ -122,6 +122,19 @@ def atomic_write_text(path: Path, text: str) -> None:
         raise
 
 
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Binary twin of :func:`atomic_write_text` (for PNGs and other blobs)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
 def write_results(results: Sequence[EvaluationResult], out_dir: Path) -> tuple[Path, Path]:
     """Per-episode CSV and a summary JSON for one or more evaluations; returns both paths."""
     import io
@@ -156,17 +169,18 @@ def write_results(results: Sequence[EvaluationResult], out_dir: Path) -> tuple[P
         }
         for r in results
     ]
-    atomic_write_text(json_path, json.dumps(_json_safe(summary), indent=2) + "\n")
+    atomic_write_text(json_path, json.dumps(json_safe(summary), indent=2) + "\n")
     return csv_path, json_path
 
 
-def _json_safe(value: Any) -> Any:
+def json_safe(value: Any) -> Any:
+    """NaN and infinities become None (JSON has no NaN); containers are converted recursively."""
     if isinstance(value, float) and not math.isfinite(value):
         return None
     if isinstance(value, dict):
-        return {k: _json_safe(v) for k, v in value.items()}
+        return {k: json_safe(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_json_safe(v) for v in value]
+        return [json_safe(v) for v in value]
     return value
 
 

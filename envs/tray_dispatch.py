@@ -29,7 +29,7 @@ class TrayDispatchEnv(gym.Env):
     def __init__(
         self,
         scenario: str | ScenarioConfig = "polytunnel",
-        obs_source: str | ObservationSource = "confusion",
+        obs_source: str | ObservationSource = "replay",
         obs_kwargs: dict[str, Any] | None = None,
         episode_s: float = 3600.0,
         decision_interval_s: float = 5.0,

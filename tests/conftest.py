@@ -18,8 +18,15 @@ def one_picker_scenario(n_robots: int = 1, manual_wait_s: float = float("inf")) 
         name="hand",
         field=FieldConfig(n_rows=1, row_length_m=100.0, head_lane_margin_m=5.0, station_positions_m=(0.0,)),
         pickers=PickerConfig(
-            n_pickers=1, class_mix=(STEADY,), walk_rate_per_h=0.0, break_rate_per_h=0.0, turn_duration_s=0.0,
-            manual_wait_s=manual_wait_s, start_spread=0.0, start_position_spread=0.0, exchange_time_s=10.0,
+            n_pickers=1,
+            class_mix=(STEADY,),
+            walk_rate_per_h=0.0,
+            break_rate_per_h=0.0,
+            turn_duration_s=0.0,
+            manual_wait_s=manual_wait_s,
+            start_spread=0.0,
+            start_position_spread=0.0,
+            exchange_time_s=10.0,
         ),
         robots=RobotConfig(n_robots=n_robots, speed_mps=1.0, capacity_trays=1, unload_time_s=10.0),
     )
@@ -28,3 +35,17 @@ def one_picker_scenario(n_robots: int = 1, manual_wait_s: float = float("inf")) 
 @pytest.fixture
 def hand_scenario() -> ScenarioConfig:
     return one_picker_scenario()
+
+
+@pytest.fixture(scope="session")
+def tiny_library(tmp_path_factory: pytest.TempPathFactory):
+    """(cache root, library name, video dirs, calibration) of a two-video clip library built once per session."""
+    from perception.library import build_library
+    from tests.library_fixtures import tiny_calibration, write_tiny_videos
+
+    base = tmp_path_factory.mktemp("library")
+    videos = write_tiny_videos(base / "videos")
+    calibration = tiny_calibration(videos)
+    root = base / "cache"
+    build_library(videos, calibration, detector="oracle", name="tiny", root=root, progress=False)
+    return root, "tiny", videos, calibration

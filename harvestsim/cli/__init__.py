@@ -12,10 +12,28 @@ from collections.abc import Sequence
 
 from harvestsim.errors import UserInputError
 
+from . import benchmark as _benchmark
+from . import calibrate as _calibrate
 from . import evaluate as _evaluate
+from . import generate as _generate
+from . import import_cvat as _import_cvat
+from . import library as _library
+from . import perceive as _perceive
+from . import reproduce_paper as _reproduce_paper
+from . import sweep_perception as _sweep_perception
 
 # Sub-command modules, in the order `--help` lists them. Later issues append theirs here.
-_COMMANDS = [_evaluate]
+_COMMANDS = [
+    _benchmark,
+    _evaluate,
+    _sweep_perception,
+    _library,
+    _reproduce_paper,
+    _perceive,
+    _calibrate,
+    _generate,
+    _import_cvat,
+]
 
 
 class _ArgumentParser(argparse.ArgumentParser):
@@ -30,9 +48,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="harvestsim",
         description="Testbed for scheduling tray-transport robots around human fruit pickers.",
     )
-    sub = parser.add_subparsers(
-        dest="command", required=True, metavar="COMMAND", parser_class=_ArgumentParser
-    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_ArgumentParser)
     for module in _COMMANDS:
         module.register(sub)
     return parser
@@ -44,11 +60,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.handler(args) or 0)
     except (UserInputError, FileNotFoundError, NotADirectoryError, IsADirectoryError) as exc:
-        message = (
-            str(exc)
-            if not isinstance(exc, OSError) or not exc.filename
-            else f"{exc.filename}: {exc.strerror}"
-        )
+        message = str(exc) if not isinstance(exc, OSError) or not exc.filename else f"{exc.filename}: {exc.strerror}"
         print(f"harvestsim {args.command}: error: {message}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -22,9 +22,9 @@ from tests.conftest import one_picker_scenario
 def test_both_checkers_pass_without_warnings(preset: str, dict_observation: bool) -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        env = TrayDispatchEnv(preset, episode_s=120.0, dict_observation=dict_observation)
-        gym_check_env(env, skip_render_check=True)
-        sb3_check_env(TrayDispatchEnv(preset, episode_s=120.0, dict_observation=dict_observation), warn=True)
+        kwargs = {"obs_source": "confusion", "episode_s": 120.0, "dict_observation": dict_observation}
+        gym_check_env(TrayDispatchEnv(preset, **kwargs), skip_render_check=True)
+        sb3_check_env(TrayDispatchEnv(preset, **kwargs), warn=True)
 
 
 def test_gym_make_after_import_harvestsim() -> None:
@@ -35,7 +35,7 @@ def test_gym_make_after_import_harvestsim() -> None:
 
 
 def _rollout(seed: int, steps: int = 150) -> tuple[list, list, list]:
-    env = TrayDispatchEnv("polytunnel", episode_s=steps * 5.0, record_events=True)
+    env = TrayDispatchEnv("polytunnel", obs_source="confusion", episode_s=steps * 5.0, record_events=True)
     obs, _ = env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     observations, rewards, infos = [obs], [], []
@@ -125,12 +125,12 @@ def test_observation_features_reflect_perception() -> None:
 
 
 def test_render_modes() -> None:
-    env = TrayDispatchEnv("polytunnel", render_mode="rgb_array")
+    env = TrayDispatchEnv("polytunnel", obs_source="oracle", render_mode="rgb_array")
     env.reset(seed=0)
     env.step(env.action_space.sample())
     frame = env.render()
     assert frame.shape == (480, 640, 3) and frame.dtype == np.uint8 and frame.std() > 5
-    text = TrayDispatchEnv("paper", render_mode="ansi")
+    text = TrayDispatchEnv("paper", obs_source="oracle", render_mode="ansi")
     text.reset(seed=0)
     out = text.render()
     assert "P00" in out and "R0" in out and "PICKING" in out

@@ -1,0 +1,232 @@
+"""The main job: agents × observation sources × seeds on one scenario, scored on tray-collection latency.
+
+Sources: ``oracle`` (perfect perception), ``replay`` (the clip library's real perceived labels) and
+``confusion`` at the replay library's measured sensitivity / specificity / error persistence, plus an
+accuracy ladder of ``confusion`` levels for the latency-vs-accuracy plot. Episodes are appended to
+``episodes.jsonl`` as they finish, so an interrupted benchmark resumes where it stopped.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from .evaluation import (
+    EvaluationResult,
+    EvaluationSpec,
+    atomic_write_text,
+    format_table,
+    make_env,
+    run_episode,
+    write_results,
+)
+from .registry import make_agent
+
+DEFAULT_AGENTS = (
+    "bfl:lexicographical",
+    "bfl:nearest",
+    "bfl:uniform_utilisation",
+    "predictive",
+    "oracle",
+    "random",
+    "no-robots",
+)
+LADDER_AGENTS = ("bfl:nearest", "predictive")
+
+
+@dataclass(frozen=True)
+class BenchmarkSpec:
+    name: str = "benchmark"
+    scenario: str = "polytunnel"
+    agents: tuple[str, ...] = DEFAULT_AGENTS
+    sources: tuple[str, ...] = ("oracle", "replay", "confusion")
+    seeds: int = 3
+    seed: int = 0
+    episode_s: float = 3600.0
+    decision_interval_s: float = 5.0
+    library: str = "default"
+    cache_dir: str | None = None  # clip-library cache (None: the usual cache location)
+    ladder: tuple[float, ...] = (0.6, 0.7, 0.8, 0.9)  # confusion sensitivity = specificity levels
+
+
+@dataclass(frozen=True)
+class Condition:
+    """One row of the benchmark: an agent under one observation source."""
+
+    agent: str
+    label: str  # how the table names the source, e.g. "confusion@replay" or "confusion 0.8"
+    obs: str
+    obs_kwargs: tuple[tuple[str, Any], ...] = ()
+    ladder: bool = False
+
+    def key(self, seed: int) -> str:
+        return json.dumps([self.agent, self.label, self.obs, list(self.obs_kwargs), seed])
+
+
+def perception_rates(library: str, root: str | None = None) -> dict[str, float]:
+    """The replay library's FL sensitivity, specificity, miss rate and error persistence."""
+    from perception.library import load_library_streams
+
+    streams = load_library_streams(library, root)
+    rates = streams.accuracy()
+    rates["persistence"] = streams.error_persistence()
+    return rates
+
+
+def plan(spec: BenchmarkSpec, rates: dict[str, float] | None) -> list[Condition]:
+    """Every (agent, source) condition of the benchmark, table rows first, then the accuracy ladder."""
+    conditions = []
+    for source in spec.sources:
+        for agent in spec.agents:
+            if source == "confusion":
+                if rates is None:
+                    raise ValueError("confusion@replay needs the replay library's measured rates")
+                kwargs = (
+                    ("sensitivity", round(rates["sensitivity"], 4)),
+                    ("specificity", round(rates["specificity"], 4)),
+                    ("persistence", round(rates["persistence"], 4)),
+                )
+                conditions.append(Condition(agent, "confusion@replay", "confusion", kwargs))
+            elif source == "replay":
+                kwargs = (("library", spec.library),) + ((("root", spec.cache_dir),) if spec.cache_dir else ())
+                conditions.append(Condition(agent, source, source, kwargs))
+            else:
+                conditions.append(Condition(agent, source, source))
+    for level in spec.ladder:
+        for agent in LADDER_AGENTS:
+            if agent in spec.agents:
+                kwargs = (("sensitivity", level), ("specificity", level), ("persistence", 0.8))
+                conditions.append(Condition(agent, f"confusion {level:g}", "confusion", kwargs, ladder=True))
+    return conditions
+
+
+def _load_done(path: Path) -> dict[str, dict[str, Any]]:
+    done: dict[str, dict[str, Any]] = {}
+    if path.exists():
+        for line in path.read_text().splitlines():
+            try:
+                row = json.loads(line)
+                done[row["key"]] = row
+            except (ValueError, KeyError):
+                continue  # a line cut short by an interruption: that episode is simply run again
+    return done
+
+
+def run_benchmark(
+    spec: BenchmarkSpec, out_dir: Path, rates: dict[str, float] | None, progress: bool = True
+) -> list[tuple[Condition, list[dict[str, Any]]]]:
+    """Run (or resume) every condition × seed; returns per condition its episode rows, in seed order."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    journal = out_dir / "episodes.jsonl"
+    config_path = out_dir / "config.json"
+    config = {"spec": asdict(spec), "rates": rates}
+    if config_path.exists() and json.loads(config_path.read_text()) != json.loads(json.dumps(config)):
+        journal.unlink(missing_ok=True)  # another configuration under the same name: start afresh
+    atomic_write_text(config_path, json.dumps(config, indent=2) + "\n")
+    done = _load_done(journal)
+    conditions = plan(spec, rates)
+    seeds = [spec.seed + k for k in range(spec.seeds)]
+    todo = [(c, s) for c in conditions for s in seeds if c.key(s) not in done]
+    envs: dict[tuple, Any] = {}
+    with journal.open("a") as fh:
+        for cond, seed in tqdm(todo, desc="benchmark", unit="ep", disable=not progress):
+            env_key = (cond.agent, cond.obs, cond.obs_kwargs)
+            if env_key not in envs:
+                ev = EvaluationSpec(
+                    agent=cond.agent,
+                    scenario=spec.scenario,
+                    obs=cond.obs,
+                    obs_kwargs=dict(cond.obs_kwargs),
+                    episode_s=spec.episode_s,
+                    decision_interval_s=spec.decision_interval_s,
+                )
+                env = make_env(ev)
+                envs = {env_key: (env, make_agent(cond.agent, env, seed=spec.seed))}  # keep one env alive
+            env, agent = envs[env_key]
+            metrics = run_episode(env, agent, seed)
+            row = {
+                "key": cond.key(seed),
+                "seed": seed,
+                "metrics": metrics,
+                "latencies": [round(x, 3) for x in env.world.latencies],
+            }
+            fh.write(json.dumps(row) + "\n")
+            fh.flush()
+            done[row["key"]] = row
+    return [(c, [done[c.key(s)] for s in seeds]) for c in conditions]
+
+
+def to_results(
+    spec: BenchmarkSpec, rows: Sequence[tuple[Condition, list[dict[str, Any]]]], ladder: bool = False
+) -> list[EvaluationResult]:
+    out = []
+    for cond, episodes in rows:
+        if cond.ladder != ladder:
+            continue
+        ev = EvaluationSpec(
+            agent=cond.agent,
+            scenario=spec.scenario,
+            obs=cond.label,
+            obs_kwargs=dict(cond.obs_kwargs),
+            episodes=spec.seeds,
+            seed=spec.seed,
+            episode_s=spec.episode_s,
+            decision_interval_s=spec.decision_interval_s,
+        )
+        out.append(EvaluationResult(ev, [e["metrics"] for e in episodes]))
+    return out
+
+
+def write_outputs(spec: BenchmarkSpec, rows, rates: dict[str, float] | None, out_dir: Path) -> dict[str, Path]:
+    """Results CSV + JSON, the Markdown report and the plots; returns their paths."""
+    from .benchmark_plots import plot_latency_cdf, plot_latency_vs_accuracy
+
+    main = to_results(spec, rows)
+    csv_path, json_path = write_results(main + to_results(spec, rows, ladder=True), out_dir)
+    cdf = plot_latency_cdf(rows, out_dir / "latency_cdf.png")
+    acc = plot_latency_vs_accuracy(rows, rates, out_dir / "latency_vs_accuracy.png")
+    report = out_dir / "report.md"
+    lines = [
+        f"# Benchmark `{spec.name}`: {spec.scenario}, {spec.seeds} seeds from {spec.seed}, "
+        f"{spec.episode_s / 60:g}-minute shifts",
+        "",
+        "Mean ± 95 % CI over seeds (Student t). Latency: tray full → robot at the picker (manual trays: until the "
+        "picker is back picking). Picking is the positive class.",
+        "",
+    ]
+    if rates:
+        lines += [
+            f"Replay library `{spec.library}`: FL sensitivity {rates['sensitivity']:.3f}, specificity "
+            f"{rates['specificity']:.3f} (detected frames), miss rate {rates['miss_rate']:.3f}, error persistence "
+            f"{rates['persistence']:.3f} — the `confusion@replay` rows use these rates.",
+            "",
+        ]
+    lines += [
+        "```",
+        format_table(main),
+        "```",
+        "",
+        "![latency CDF](latency_cdf.png)",
+        "",
+        "![latency vs perception accuracy](latency_vs_accuracy.png)",
+        "",
+        f"Per-episode results: `{csv_path.name}`; summary: `{json_path.name}`.",
+        "",
+    ]
+    atomic_write_text(report, "\n".join(lines))
+    return {"csv": csv_path, "json": json_path, "report": report, "cdf": cdf, "accuracy": acc}
+
+
+def balanced_accuracy(kwargs: dict[str, float]) -> float:
+    return (kwargs["sensitivity"] + kwargs["specificity"]) / 2 if kwargs else math.nan
+
+
+def latencies_of(episodes: list[dict[str, Any]]) -> np.ndarray:
+    return np.array([x for e in episodes for x in e["latencies"]], dtype=float)

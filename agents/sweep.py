@@ -1,0 +1,112 @@
+"""How good must perception be? One agent under the ``confusion`` source over a sensitivity × specificity grid."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from harvestsim.errors import UserInputError
+
+from .evaluation import EvaluationSpec, atomic_write_text, json_safe, make_env, run_episode
+from .registry import make_agent
+
+
+def parse_grid(text: str, name: str) -> tuple[float, ...]:
+    """``start:stop:step`` (inclusive) or a comma list, each value in [0, 1]."""
+    try:
+        if ":" in text:
+            start, stop, step = (float(x) for x in text.split(":"))
+            if step <= 0:
+                raise ValueError
+            values = np.arange(start, stop + step / 2, step)
+        else:
+            values = np.array([float(x) for x in text.split(",")])
+    except ValueError:
+        raise UserInputError(f"--{name} {text!r}: expected start:stop:step or a comma list of numbers") from None
+    if values.size == 0 or values.min() < 0 or values.max() > 1 + 1e-9:
+        raise UserInputError(f"--{name} {text!r}: values must lie in [0, 1]")
+    return tuple(round(float(v), 6) for v in np.minimum(values, 1.0))
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    agent: str = "bfl"
+    scenario: str = "polytunnel"
+    sensitivities: tuple[float, ...] = (0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
+    specificities: tuple[float, ...] = (0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
+    persistence: float = 0.8
+    seeds: int = 2
+    seed: int = 0
+    episode_s: float = 3600.0
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    spec: SweepSpec
+    latency: np.ndarray  # (n_sens, n_spec) mean latency over seeds
+    false_dispatches: np.ndarray
+    efficiency: np.ndarray
+
+
+def run_sweep(spec: SweepSpec, progress: bool = True) -> SweepResult:
+    shape = (len(spec.sensitivities), len(spec.specificities))
+    latency, false, eff = np.full(shape, np.nan), np.full(shape, np.nan), np.full(shape, np.nan)
+    cells = [(i, j) for i in range(shape[0]) for j in range(shape[1])]
+    for i, j in tqdm(cells, desc=f"sweep {spec.agent}", unit="cell", disable=not progress):
+        kwargs = {
+            "sensitivity": spec.sensitivities[i],
+            "specificity": spec.specificities[j],
+            "persistence": spec.persistence,
+        }
+        ev = EvaluationSpec(
+            agent=spec.agent, scenario=spec.scenario, obs="confusion", obs_kwargs=kwargs, episode_s=spec.episode_s
+        )
+        env = make_env(ev)
+        agent = make_agent(spec.agent, env, seed=spec.seed)
+        runs = [run_episode(env, agent, spec.seed + k) for k in range(spec.seeds)]
+        latency[i, j] = np.nanmean([r["latency_mean_s"] for r in runs])
+        false[i, j] = np.mean([r["false_dispatches"] for r in runs])
+        eff[i, j] = np.mean([r["picker_efficiency"] for r in runs])
+    return SweepResult(spec, latency, false, eff)
+
+
+def format_grid(result: SweepResult, values: np.ndarray, title: str, fmt: str = "{:.1f}") -> str:
+    spec = result.spec
+    head = [
+        f"{title} (rows: sensitivity, columns: specificity)",
+        "sens \\ spec " + "".join(f"{s:>8.2f}" for s in spec.specificities),
+    ]
+    for i, sens in enumerate(spec.sensitivities):
+        head.append(f"{sens:>11.2f} " + "".join(f"{fmt.format(v):>8}" for v in values[i]))
+    return "\n".join(head)
+
+
+def write_sweep(result: SweepResult, out_dir: Path, replay_rates: dict[str, float] | None) -> dict[str, Path]:
+    """CSV + JSON of every cell and a heat-map PNG (latency, false dispatches) marking the replay pipeline."""
+    from .benchmark_plots import plot_sweep
+
+    spec = result.spec
+    buf = io.StringIO()
+    writer = csv.writer(buf)
+    writer.writerow(["sensitivity", "specificity", "latency_mean_s", "false_dispatches", "picker_efficiency"])
+    for i, sens in enumerate(spec.sensitivities):
+        for j, spc in enumerate(spec.specificities):
+            writer.writerow([sens, spc, result.latency[i, j], result.false_dispatches[i, j], result.efficiency[i, j]])
+    csv_path, json_path = out_dir / "sweep.csv", out_dir / "sweep.json"
+    atomic_write_text(csv_path, buf.getvalue())
+    body = {
+        "spec": asdict(spec),
+        "replay_rates": replay_rates,
+        "latency_mean_s": result.latency.tolist(),
+        "false_dispatches": result.false_dispatches.tolist(),
+        "picker_efficiency": result.efficiency.tolist(),
+    }
+    atomic_write_text(json_path, json.dumps(json_safe(body), indent=2, default=str) + "\n")
+    png = plot_sweep(result, replay_rates, out_dir / "sweep_heatmap.png")
+    return {"csv": csv_path, "json": json_path, "png": png}

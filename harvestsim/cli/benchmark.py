@@ -1,0 +1,112 @@
+"""`harvestsim benchmark`: the main job — agents × observation sources × seeds, table + CSV/JSON + report + plots."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from harvestsim.errors import UserInputError
+
+from .library import add_library_arguments
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser(
+        "benchmark",
+        help="score every agent under oracle, replay and confusion observations",
+        description="Run the benchmark (resumable) and write runs/<name>/ with results CSV + JSON, report.md and "
+        "plots. Builds the default clip library first when needed.",
+    )
+    parser.add_argument("--scenario", default="polytunnel", help="scenario preset: paper, polytunnel, orchard")
+    parser.add_argument(
+        "--agent",
+        action="append",
+        default=[],
+        metavar="SPEC",
+        help="add an agent (e.g. ppo:runs/x/model.zip); repeatable",
+    )
+    parser.add_argument("--only", action="store_true", help="run only the --agent ones, not the default set")
+    parser.add_argument(
+        "--sources",
+        default="oracle,replay,confusion",
+        help="comma list of oracle, replay, confusion (= confusion at replay's measured rates)",
+    )
+    parser.add_argument("--seeds", type=int, default=3, help="episodes per condition (seeds seed, seed+1, ...)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--shift-minutes", type=float, default=60.0)
+    parser.add_argument("--no-ladder", action="store_true", help="skip the confusion accuracy ladder")
+    parser.add_argument("--name", default="benchmark", help="run name: results go to runs/<name>/")
+    parser.add_argument("--out", type=Path, default=None, help="output directory (overrides runs/<name>)")
+    add_library_arguments(parser)
+    parser.add_argument("--no-progress", action="store_true")
+    parser.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from agents.benchmark import (
+        DEFAULT_AGENTS,
+        BenchmarkSpec,
+        perception_rates,
+        run_benchmark,
+        to_results,
+        write_outputs,
+    )
+    from agents.evaluation import format_table
+    from agents.registry import check_agent_name
+    from harvestsim.world import ScenarioConfig
+
+    ScenarioConfig.preset(args.scenario)
+    sources = tuple(s.strip() for s in args.sources.split(",") if s.strip())
+    bad = [s for s in sources if s not in ("oracle", "replay", "confusion")]
+    if bad or not sources:
+        raise UserInputError(f"--sources {args.sources!r}: allowed oracle, replay, confusion")
+    if args.only and not args.agent:
+        raise UserInputError("--only needs at least one --agent")
+    agents = (
+        tuple(args.agent) if args.only else DEFAULT_AGENTS + tuple(a for a in args.agent if a not in DEFAULT_AGENTS)
+    )
+    for name in agents:
+        check_agent_name(name)
+    if args.seeds < 1:
+        raise UserInputError(f"--seeds must be >= 1 (got {args.seeds})")
+    from agents.evaluation import EvaluationSpec
+
+    from .evaluate import validate_spec
+
+    validate_spec(EvaluationSpec(agent=agents[0], scenario=args.scenario, episode_s=args.shift_minutes * 60.0))
+    progress = not args.no_progress
+    rates = None
+    if "replay" in sources or "confusion" in sources:
+        if args.library == "default":
+            from perception.default_library import DefaultLibrarySpec, ensure_default_library
+
+            ensure_default_library(DefaultLibrarySpec(detector=args.detector), args.cache_dir, progress)
+        rates = perception_rates(args.library, args.cache_dir)
+    spec = BenchmarkSpec(
+        name=args.name,
+        scenario=args.scenario,
+        agents=agents,
+        sources=sources,
+        seeds=args.seeds,
+        seed=args.seed,
+        episode_s=args.shift_minutes * 60.0,
+        library=args.library,
+        cache_dir=str(args.cache_dir) if args.cache_dir else None,
+        ladder=() if args.no_ladder else BenchmarkSpec.ladder,
+    )
+    out = args.out or Path("runs") / args.name
+    rows = run_benchmark(spec, out, rates, progress=progress)
+    paths = write_outputs(spec, rows, rates, out)
+    print(
+        f"benchmark {args.name!r}: {args.scenario}, {args.seeds} seeds, {args.shift_minutes:g}-minute shifts; "
+        "mean ± 95% CI"
+    )
+    if rates:
+        print(
+            f"replay library {args.library!r}: FL sensitivity {rates['sensitivity']:.3f}, specificity "
+            f"{rates['specificity']:.3f}, miss rate {rates['miss_rate']:.3f}, error persistence "
+            f"{rates['persistence']:.3f}"
+        )
+    print(format_table(to_results(spec, rows)))
+    print(f"\nwrote {paths['csv']}, {paths['json']}, {paths['report']}, {paths['cdf']} and {paths['accuracy']}")
+    return 0

@@ -1,0 +1,45 @@
+"""`harvestsim calibrate DATASET_DIR --out calibration.json`: KDE + K-means thresholds from labelled videos."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def register(sub) -> None:
+    p = sub.add_parser("calibrate", help="fit FL thresholds (KDE + K-means) on labelled videos",
+                       description=__doc__)
+    p.add_argument("dataset_dir", type=Path, help="folder holding labelled-video directories")
+    p.add_argument("--out", type=Path, required=True, help="calibration JSON to write")
+    p.add_argument("--detector", default="background", help="ODM backend: background (default), oracle, maskrcnn")
+    p.add_argument("--attributes", default="normalised", choices=["normalised", "paper"],
+                   help="attribute form (default normalised: per second, per MOR height, 5/95th percentiles)")
+    p.add_argument("--rule", default="auto", choices=["auto", "midpoint", "antimode"],
+                   help="threshold between the two centres; auto = 2-fold validation over the videos")
+    p.add_argument("--seed", type=int, default=0, help="K-means seed")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from perception.evaluation import calibrate, choose_rule, perceive_directory
+    from perception.pipeline import PipelineConfig
+    from perception.report import table_i, table_ii
+
+    config = PipelineConfig(detector=args.detector, attribute_form=args.attributes)
+    results = perceive_directory(args.dataset_dir, config, not args.no_progress)
+    rule = args.rule
+    if rule == "auto":
+        val = choose_rule(results, args.attributes, args.seed)
+        finite = {k: v for k, v in val.items() if np.isfinite(v)}
+        rule = max(finite, key=finite.__getitem__) if finite else "midpoint"
+        print("validation FL accuracy: " + ", ".join(f"{k} {100 * v:.1f}%" for k, v in val.items()) + f" -> {rule}")
+    cal = calibrate(results, args.attributes, rule, args.seed)
+    print(f"Table I — silhouette per k ({len(results)} videos, {cal.attributes[0].n_values} frames)\n{table_i(cal)}")
+    print(f"Table II — cluster centres and thresholds\n{table_ii(cal)}")
+    for note in cal.notes:
+        print(f"note: {note}")
+    print(f"calibration written to {cal.save(args.out)}")
+    return 0

@@ -1,0 +1,112 @@
+"""`harvestsim library build|info`: perceive labelled videos once and cache their label streams for replay."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+from harvestsim.errors import UserInputError
+
+
+def add_library_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options naming a clip library and its cache (shared with `benchmark`)."""
+    parser.add_argument("--library", default="default", help="library name (default: the embedded default library)")
+    parser.add_argument(
+        "--cache-dir",
+        type=Path,
+        default=None,
+        help="cache directory (default $HARVESTSIM_CACHE_DIR, else $XDG_CACHE_HOME/harvestsim)",
+    )
+    parser.add_argument("--detector", default="background", help="detector for the default library: background, oracle")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser(
+        "library",
+        help="build or list the clip library used by the replay source",
+        description="Build or list clip libraries (perceived label streams of labelled videos).",
+    )
+    lib_sub = parser.add_subparsers(dest="library_command", required=True, metavar="ACTION")
+    build = lib_sub.add_parser(
+        "build",
+        help="run the pipeline over labelled videos and cache the streams",
+        description="Perceive every video not cached yet (resumable) and write the manifest. "
+        "Without --videos, builds the embedded default library.",
+    )
+    build.add_argument("--videos", type=Path, default=None, help="directory of labelled videos (see docs)")
+    build.add_argument(
+        "--calibration",
+        type=Path,
+        default=None,
+        help="calibration JSON from `harvestsim calibrate` (default: the paper-preset calibration)",
+    )
+    add_library_arguments(build)
+    build.add_argument("--no-progress", action="store_true")
+    build.set_defaults(handler=run_build)
+    info = lib_sub.add_parser("info", help="list the cached libraries", description="List cached clip libraries.")
+    info.add_argument("--cache-dir", type=Path, default=None)
+    info.set_defaults(handler=run_info)
+
+
+def run_build(args: argparse.Namespace) -> int:
+    from harvestsim.dataset import find_videos
+    from perception.default_library import DefaultLibrarySpec, default_calibration, ensure_default_library
+    from perception.detectors import DETECTOR_NAMES
+    from perception.library import build_library, cache_root
+
+    if args.detector not in DETECTOR_NAMES:
+        raise UserInputError(f"unknown --detector {args.detector!r} (allowed: {', '.join(DETECTOR_NAMES)})")
+    progress = not args.no_progress
+    if args.videos is None:
+        if args.calibration is not None:
+            raise UserInputError("--calibration applies to --videos; the default library brings its own")
+        report = ensure_default_library(
+            DefaultLibrarySpec(detector=args.detector), args.cache_dir, progress, name=args.library
+        )
+    else:
+        if not args.videos.is_dir():
+            raise UserInputError(f"--videos {args.videos}: not a directory")
+        videos = find_videos(args.videos)
+        if not videos:
+            raise UserInputError(f"--videos {args.videos}: no labelled videos (directories with labels.json) found")
+        calibration = args.calibration
+        if calibration is None:
+            calibration = default_calibration(
+                DefaultLibrarySpec(detector=args.detector), cache_root(args.cache_dir), progress
+            )
+            print("note: no --calibration given; using the synthetic paper-preset calibration")
+        report = build_library(
+            videos, calibration, detector=args.detector, name=args.library, root=args.cache_dir, progress=progress
+        )
+    frames = sum(e.n_frames for e in report.entries)
+    print(
+        f"library {report.name!r}: {len(report.entries)} videos, {frames} frames "
+        f"({report.hits} cached, {report.built} perceived now) -> {report.manifest}"
+    )
+    return 0
+
+
+def run_info(args: argparse.Namespace) -> int:
+    from perception.library import cache_root, library_info
+
+    rows = library_info(args.cache_dir)
+    root = cache_root(args.cache_dir)
+    if not rows:
+        print(f"no clip libraries under {root}")
+        return 0
+    print(f"clip libraries under {root}")
+    print(
+        f"{'library':<14}{'detector':<12}{'videos':>7}{'frames':>8}{'picker-frames':>15}{'P share':>9}"
+        f"{'detected':>10}{'FL acc':>8}"
+    )
+    for r in rows:
+        if r["status"] != "ok":
+            print(f"{r['library']:<14}{r['status']}")
+            continue
+        acc = "–" if math.isnan(r["fl_accuracy"]) else f"{r['fl_accuracy']:.3f}"
+        print(
+            f"{r['library']:<14}{r['detector']:<12}{r['videos']:>7}{r['frames']:>8}{r['picker_frames']:>15}"
+            f"{r['p_share']:>9.3f}{r['detected']:>10.3f}{acc:>8}"
+        )
+    return 0

@@ -1,0 +1,71 @@
+"""`harvestsim sweep-perception`: latency and false dispatches over a sensitivity × specificity grid."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from harvestsim.errors import UserInputError
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser(
+        "sweep-perception",
+        help="how good must perception be? a confusion-source grid",
+        description="Run one agent with the confusion source over a sensitivity x specificity grid; print tables, "
+        "write CSV/JSON and a heat-map PNG marking the replay pipeline's measured rates.",
+    )
+    parser.add_argument("--agent", default="bfl")
+    parser.add_argument("--scenario", default="polytunnel")
+    parser.add_argument("--sensitivity", default="0.5:1.0:0.1", help="start:stop:step (inclusive) or a comma list")
+    parser.add_argument("--specificity", default="0.5:1.0:0.1", help="start:stop:step (inclusive) or a comma list")
+    parser.add_argument("--persistence", type=float, default=0.8)
+    parser.add_argument("--seeds", type=int, default=2)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--shift-minutes", type=float, default=60.0)
+    parser.add_argument("--library", default="default", help="replay library whose rates are marked (if built)")
+    parser.add_argument("--cache-dir", type=Path, default=None)
+    parser.add_argument("--out", type=Path, default=None, help="output directory (default runs/sweep-<agent>)")
+    parser.add_argument("--no-progress", action="store_true")
+    parser.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from agents.benchmark import perception_rates
+    from agents.registry import check_agent_name
+    from agents.sweep import SweepSpec, format_grid, parse_grid, run_sweep, write_sweep
+    from harvestsim.observations import ConfusionConfig
+    from harvestsim.world import ScenarioConfig
+
+    check_agent_name(args.agent)
+    ScenarioConfig.preset(args.scenario)
+    ConfusionConfig(persistence=args.persistence)
+    if args.seeds < 1:
+        raise UserInputError(f"--seeds must be >= 1 (got {args.seeds})")
+    spec = SweepSpec(
+        agent=args.agent,
+        scenario=args.scenario,
+        sensitivities=parse_grid(args.sensitivity, "sensitivity"),
+        specificities=parse_grid(args.specificity, "specificity"),
+        persistence=args.persistence,
+        seeds=args.seeds,
+        seed=args.seed,
+        episode_s=args.shift_minutes * 60.0,
+    )
+    try:
+        rates = perception_rates(args.library, args.cache_dir)
+    except UserInputError:
+        rates = None
+    result = run_sweep(spec, progress=not args.no_progress)
+    out = args.out or Path("runs") / f"sweep-{args.agent.replace(':', '-')}"
+    paths = write_sweep(result, out, rates)
+    print(format_grid(result, result.latency, "mean tray-collection latency (s)"))
+    print()
+    print(format_grid(result, result.false_dispatches, "false dispatches per shift"))
+    if rates:
+        print(
+            f"\nthe replay pipeline ({args.library!r}) sits at sensitivity {rates['sensitivity']:.3f}, "
+            f"specificity {rates['specificity']:.3f}"
+        )
+    print(f"\nwrote {paths['csv']}, {paths['json']} and {paths['png']}")
+    return 0

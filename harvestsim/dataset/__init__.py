@@ -1,0 +1,31 @@
+"""The labelled-video dataset format: one directory per video holding the video file, ``labels.json`` and an
+optional ``masks.npz`` (see docs/dataset.md). Synthetic and real (user-labelled) videos load the same way.
+"""
+
+from __future__ import annotations
+
+from .cvat import CVAT_ACTIVITY_ALIASES, import_cvat, parse_cvat_xml
+from .masks import MASKS_FILE, MaskEncoder, MaskStore
+from .reader import LabelledVideo, find_videos, load_video, read_labels
+from .schema import LABELS_FILE, SCHEMA_VERSION, PickerLabels, VideoLabels, validate_labels
+from .writer import LabelledVideoWriter, write_labels
+
+__all__ = [
+    "CVAT_ACTIVITY_ALIASES",
+    "LABELS_FILE",
+    "MASKS_FILE",
+    "SCHEMA_VERSION",
+    "LabelledVideo",
+    "LabelledVideoWriter",
+    "MaskEncoder",
+    "MaskStore",
+    "PickerLabels",
+    "VideoLabels",
+    "find_videos",
+    "import_cvat",
+    "load_video",
+    "parse_cvat_xml",
+    "read_labels",
+    "validate_labels",
+    "write_labels",
+]

@@ -1,0 +1,36 @@
+"""ODM backends behind one interface, chosen by name from a registry."""
+
+from __future__ import annotations
+
+from harvestsim.errors import ConfigError, UserInputError
+
+from .background import BackgroundConfig, BackgroundDetector
+from .base import Detections, Detector, boxes_of_masks
+from .oracle import OracleDetector
+
+DETECTOR_NAMES: tuple[str, ...] = ("background", "oracle", "maskrcnn")
+
+
+def make_detector(name: str, video=None, background: BackgroundConfig | None = None) -> Detector:
+    """Build the detector called ``name``; ``video`` is needed by ``oracle`` (its masks) and for priming."""
+    if name == "background":
+        return BackgroundDetector(background)
+    if name == "oracle":
+        if video is None:
+            raise UserInputError("the oracle detector needs a labelled video")
+        return OracleDetector(video)
+    if name == "maskrcnn":
+        raise UserInputError("detector 'maskrcnn' is not built yet (issue 7); use 'background' or 'oracle'")
+    raise ConfigError(f"unknown detector {name!r} (allowed: {', '.join(DETECTOR_NAMES)})")
+
+
+__all__ = [
+    "DETECTOR_NAMES",
+    "BackgroundConfig",
+    "BackgroundDetector",
+    "Detections",
+    "Detector",
+    "OracleDetector",
+    "boxes_of_masks",
+    "make_detector",
+]

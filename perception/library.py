@@ -1,0 +1,302 @@
+"""The clip library: perceived label streams of labelled videos, cached by content.
+
+``build_library`` runs the full pipeline once per video and stores, per frame and picker, the ground-truth
+activity and class, the perceived attributes, the FL label and whether the picker was detected. Entries are
+keyed by a hash of the video file, its labels (and masks), the pipeline configuration and the calibration,
+written atomically (temp file + rename), checked on load (a corrupt or partial entry is rebuilt), and an
+interrupted build resumes with the videos not cached yet. A named manifest lists a library's entries.
+
+Cache location: ``$HARVESTSIM_CACHE_DIR``, else ``$XDG_CACHE_HOME/harvestsim``, else ``~/.cache/harvestsim``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+import zipfile
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from harvestsim.activity import ACTIVITY_CODES, Activity
+from harvestsim.dataset import LABELS_FILE, MASKS_FILE, load_video
+from harvestsim.errors import UserInputError
+
+from .calibration import Calibration, load_calibration
+from .pipeline import PipelineConfig
+
+LIBRARY_FORMAT = 1
+ENTRY_ARRAYS = ("gt_class", "gt_activity", "fl", "detected", "attributes")
+
+
+def cache_root(override: str | Path | None = None) -> Path:
+    """The cache directory (flag > ``HARVESTSIM_CACHE_DIR`` > ``XDG_CACHE_HOME/harvestsim`` > ``~/.cache``)."""
+    if override is not None:
+        return Path(override)
+    if os.environ.get("HARVESTSIM_CACHE_DIR"):
+        return Path(os.environ["HARVESTSIM_CACHE_DIR"])
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    return (Path(xdg) if xdg else Path.home() / ".cache") / "harvestsim"
+
+
+@dataclass(frozen=True)
+class LibraryEntry:
+    """One video's perceived streams, arrays shaped (n_frames, n_pickers[, 4])."""
+
+    key: str
+    video: str
+    fps: float
+    detector: str
+    gt_class: np.ndarray  # int8 ActivityClass, -1 unlabelled
+    gt_activity: np.ndarray  # int8 activity codes, -1 unlabelled
+    fl: np.ndarray  # int8 P=1 / NP=0 / -1 not detected
+    detected: np.ndarray  # bool
+    attributes: np.ndarray  # float32 (n_frames, n_pickers, 4), NaN without flow
+
+    @property
+    def n_frames(self) -> int:
+        return int(self.gt_class.shape[0])
+
+    @property
+    def n_pickers(self) -> int:
+        return int(self.gt_class.shape[1])
+
+    def streams(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """``(gt_class, fl)`` per picker, for replay."""
+        return [(self.gt_class[:, j], self.fl[:, j]) for j in range(self.n_pickers)]
+
+
+def _hash_file(h: Any, path: Path) -> None:
+    h.update(path.name.encode())
+    with path.open("rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+
+
+def entry_key(video_dir: Path, config: PipelineConfig, calibration: Calibration) -> str:
+    """Content hash of the video file + labels (+ masks) + pipeline configuration + calibration."""
+    video = load_video(video_dir, verify_frames=False)
+    h = hashlib.sha256(f"harvestsim-library-{LIBRARY_FORMAT}".encode())
+    for path in (video.video_path, video_dir / LABELS_FILE, video_dir / MASKS_FILE):
+        if path.exists():
+            _hash_file(h, path)
+    h.update(json.dumps(asdict(config), sort_keys=True, default=str).encode())
+    h.update(json.dumps(calibration.to_dict(), sort_keys=True).encode())
+    return h.hexdigest()[:32]
+
+
+def _entry_path(root: Path, key: str) -> Path:
+    return root / "library" / "entries" / f"{key}.npz"
+
+
+def save_entry(root: Path, entry: LibraryEntry) -> Path:
+    """Write one entry atomically."""
+    path = _entry_path(root, entry.key)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    meta = {
+        "key": entry.key,
+        "video": entry.video,
+        "fps": entry.fps,
+        "detector": entry.detector,
+        "format": LIBRARY_FORMAT,
+    }
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{entry.key}.", suffix=".npz.tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            np.savez_compressed(
+                fh, meta=np.array(json.dumps(meta)), **{name: getattr(entry, name) for name in ENTRY_ARRAYS}
+            )
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def load_entry(root: Path, key: str) -> LibraryEntry | None:
+    """The cached entry, or None when it is missing, partial or corrupt (then it is removed for a rebuild)."""
+    path = _entry_path(root, key)
+    if not path.exists():
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            meta = json.loads(str(data["meta"]))
+            arrays = {name: data[name] for name in ENTRY_ARRAYS}
+        if meta.get("key") != key or meta.get("format") != LIBRARY_FORMAT:
+            raise ValueError("key or format mismatch")
+        shape = arrays["gt_class"].shape
+        if any(arrays[n].shape[:2] != shape for n in ENTRY_ARRAYS) or len(shape) != 2:
+            raise ValueError("array shapes disagree")
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError):
+        path.unlink(missing_ok=True)
+        return None
+    return LibraryEntry(key, meta["video"], float(meta["fps"]), meta["detector"], **arrays)
+
+
+def _perceive_entry(video_dir: Path, key: str, config: PipelineConfig, calibration: Calibration) -> LibraryEntry:
+    from .api import perceive_video
+
+    video = load_video(video_dir)
+    streams = perceive_video(video, calibration, detector=config.detector)
+    n = video.labels.n_frames
+    gt_activity = np.stack([p.activity_codes(n) for p in video.labels.pickers], axis=1).astype(np.int8)
+    return LibraryEntry(
+        key,
+        str(video_dir),
+        float(video.labels.fps),
+        config.detector,
+        streams.gt_class.astype(np.int8),
+        gt_activity,
+        streams.fl.astype(np.int8),
+        streams.detected.astype(bool),
+        streams.attributes.astype(np.float32),
+    )
+
+
+@dataclass(frozen=True)
+class BuildReport:
+    """What a build did: entries reused from the cache and entries computed now."""
+
+    name: str
+    entries: tuple[LibraryEntry, ...]
+    hits: int
+    built: int
+    manifest: Path
+
+
+def build_library(
+    videos: Sequence[Path],
+    calibration: Calibration | str | Path,
+    detector: str = "background",
+    name: str = "default",
+    root: str | Path | None = None,
+    progress: bool = True,
+    perceive: Callable[[Path, str, PipelineConfig, Calibration], LibraryEntry] = _perceive_entry,
+) -> BuildReport:
+    """Perceive every video not cached yet and write the named manifest; returns what it reused and built."""
+    base = cache_root(root)
+    cal = calibration if isinstance(calibration, Calibration) else load_calibration(calibration)
+    config = PipelineConfig(detector=detector, attribute_form=cal.form)
+    if not videos:
+        raise UserInputError("no labelled videos to build a library from")
+    entries, hits, built = [], 0, 0
+    for video_dir in tqdm(list(videos), desc=f"library {name}", unit="video", disable=not progress):
+        key = entry_key(Path(video_dir), config, cal)
+        entry = load_entry(base, key)
+        if entry is None:
+            entry = perceive(Path(video_dir), key, config, cal)
+            save_entry(base, entry)
+            built += 1
+        else:
+            hits += 1
+        entries.append(entry)
+    manifest = write_manifest(base, name, entries, config, cal)
+    return BuildReport(name, tuple(entries), hits, built, manifest)
+
+
+def write_manifest(
+    root: Path, name: str, entries: Sequence[LibraryEntry], config: PipelineConfig, calibration: Calibration
+) -> Path:
+    path = manifest_path(root, name)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    body = {
+        "name": name,
+        "format": LIBRARY_FORMAT,
+        "detector": config.detector,
+        "attribute_form": config.attribute_form,
+        "calibration": calibration.to_dict(),
+        "entries": [{"key": e.key, "video": e.video, "frames": e.n_frames, "pickers": e.n_pickers} for e in entries],
+    }
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{name}.", suffix=".json.tmp")
+    with os.fdopen(fd, "w") as fh:
+        json.dump(body, fh, indent=2)
+    os.replace(tmp, path)
+    calibration.save(root / "library" / "calibrations" / f"{name}.json")
+    return path
+
+
+def manifest_path(root: Path, name: str) -> Path:
+    return root / "library" / "manifests" / f"{name}.json"
+
+
+def library_calibration(name: str = "default", root: str | Path | None = None) -> Calibration:
+    """The calibration a library was built with."""
+    path = cache_root(root) / "library" / "calibrations" / f"{name}.json"
+    if not path.exists():
+        raise UserInputError(f"clip library {name!r} has no calibration ({path}): run `harvestsim library build`")
+    return load_calibration(path)
+
+
+def library_detector(name: str = "default", root: str | Path | None = None) -> str:
+    path = manifest_path(cache_root(root), name)
+    try:
+        return str(json.loads(path.read_text())["detector"])
+    except (OSError, ValueError, KeyError) as exc:
+        raise UserInputError(f"{path}: unreadable library manifest ({exc}); rebuild it") from None
+
+
+def load_library(name: str = "default", root: str | Path | None = None) -> list[LibraryEntry]:
+    """All entries of the named library; a clear error when it was never built or lost an entry."""
+    base = cache_root(root)
+    path = manifest_path(base, name)
+    if not path.exists():
+        raise UserInputError(
+            f"clip library {name!r} is not built ({path} missing): run `harvestsim library build` first"
+        )
+    try:
+        manifest = json.loads(path.read_text())
+        keys = [e["key"] for e in manifest["entries"]]
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise UserInputError(f"{path}: unreadable library manifest ({exc}); rebuild it") from None
+    entries = []
+    for key in keys:
+        entry = load_entry(base, key)
+        if entry is None:
+            raise UserInputError(f"{path}: entry {key} is missing or corrupt; run `harvestsim library build` again")
+        entries.append(entry)
+    return entries
+
+
+def load_library_streams(name: str = "default", root: str | Path | None = None):
+    """The named library as replay streams (``envs.replay.ReplayStreams``)."""
+    from envs.replay import ReplayStreams
+
+    return ReplayStreams.from_streams([s for e in load_library(name, root) for s in e.streams()])
+
+
+def library_info(root: str | Path | None = None) -> list[dict[str, Any]]:
+    """One row per cached library: name, detector, videos, frames, picker-frames, FL accuracy, P share."""
+    base = cache_root(root)
+    rows = []
+    for path in sorted((base / "library" / "manifests").glob("*.json")):
+        try:
+            entries = load_library(path.stem, base)
+        except UserInputError as exc:
+            rows.append({"library": path.stem, "status": str(exc)})
+            continue
+        gt = np.concatenate([e.gt_class.ravel() for e in entries])
+        fl = np.concatenate([e.fl.ravel() for e in entries])
+        labelled = gt >= 0
+        seen = labelled & (fl >= 0)
+        picking = ACTIVITY_CODES[Activity.PICKING]
+        acts = np.concatenate([e.gt_activity.ravel() for e in entries])
+        rows.append(
+            {
+                "library": path.stem,
+                "status": "ok",
+                "detector": entries[0].detector if entries else "",
+                "videos": len(entries),
+                "frames": int(sum(e.n_frames for e in entries)),
+                "picker_frames": int(labelled.sum()),
+                "p_share": float((acts[labelled] == picking).mean()) if labelled.any() else float("nan"),
+                "detected": float(seen.sum() / max(labelled.sum(), 1)),
+                "fl_accuracy": float((fl[seen] == gt[seen]).mean()) if seen.any() else float("nan"),
+            }
+        )
+    return rows

@@ -1,0 +1,87 @@
+"""MCM: frame-level (FL) P/NP labels from calibrated thresholds, and the batch-frame-level (BFL) rolling mode.
+
+Combination rule: each attribute of the set votes P when it lies on its P side of the threshold; FL = P when
+more than half the attributes vote P. A tie (even-sized set, e.g. the 4-attribute *proposed* set 2-2) goes to
+the sign of the summed margins, each margin being the distance to the threshold in units of the gap between
+the two cluster centres. Rows with a NaN attribute get ``MISSING_LABEL``.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+
+from harvestsim.activity import MISSING_LABEL, ActivityClass
+from harvestsim.errors import ConfigError
+
+from .attributes import ATTRIBUTE_ROLES
+from .calibration import Calibration
+
+ATTRIBUTE_SETS: dict[str, tuple[str, ...]] = {
+    "proposed": ("range_mag", "cs", "ori_max", "ori_min"),
+    "i": ("range_mag", "ori_max", "ori_min"),
+    "ii": ("range_mag",),
+    "iii": ("ori_max", "ori_min"),
+}
+SET_TITLES: dict[str, str] = {
+    "proposed": "Proposed (range mag, CS, max/min ori)",
+    "i": "Variant (i) range mag + max/min ori",
+    "ii": "Variant (ii) range mag",
+    "iii": "Variant (iii) max/min ori",
+}
+BFL_WINDOW = 5
+BFL_ACTIONS: dict[int, str] = {ActivityClass.PICKING: "Wait to Finish", ActivityClass.NOT_PICKING: "Call a robot"}
+
+
+class ThresholdClassifier:
+    """FL classifier from a :class:`Calibration` over one attribute set (``ATTRIBUTE_SETS``)."""
+
+    def __init__(self, calibration: Calibration, attribute_set: str = "proposed") -> None:
+        if attribute_set not in ATTRIBUTE_SETS:
+            raise ConfigError(f"unknown attribute set {attribute_set!r} (allowed: {', '.join(ATTRIBUTE_SETS)})")
+        self.calibration = calibration
+        self.attribute_set = attribute_set
+        self._cols = [ATTRIBUTE_ROLES.index(r) for r in ATTRIBUTE_SETS[attribute_set]]
+
+    def margins(self, attributes: np.ndarray) -> np.ndarray:
+        """Per-attribute margins (n, len(set)); > 0 votes P."""
+        x = np.asarray(attributes, np.float64).reshape(-1, len(ATTRIBUTE_ROLES))
+        rule = self.calibration.threshold_rule
+        return np.stack(
+            [self.calibration.attribute(ATTRIBUTE_ROLES[c]).margin(x[:, c], rule) for c in self._cols], axis=1
+        )
+
+    def predict(self, attributes: np.ndarray) -> np.ndarray:
+        """FL labels (n,) int8: 1 = P, 0 = NP, MISSING_LABEL where a used attribute is NaN."""
+        m = self.margins(attributes)
+        votes = (m > 0).sum(axis=1)
+        half = m.shape[1] / 2
+        fl = np.where(votes > half, 1, np.where(votes < half, 0, (m.sum(axis=1) > 0).astype(int)))
+        fl = fl.astype(np.int8)
+        fl[~np.all(np.isfinite(m), axis=1)] = MISSING_LABEL
+        return fl
+
+
+class BflFilter:
+    """Streaming BFL: the mode of the last ``window`` FL labels seen (missing frames are skipped and emit
+    ``MISSING_LABEL``); a tie (fewer than ``window`` labels so far) goes to the newest label."""
+
+    def __init__(self, window: int = BFL_WINDOW) -> None:
+        if window < 1:
+            raise ConfigError(f"BFL window must be >= 1, got {window}")
+        self._recent: deque[int] = deque(maxlen=window)
+
+    def push(self, fl: int) -> int:
+        if fl == MISSING_LABEL:
+            return MISSING_LABEL
+        self._recent.append(int(fl))
+        n_p = sum(self._recent)
+        n_np = len(self._recent) - n_p
+        return int(fl) if n_p == n_np else int(n_p > n_np)
+
+
+def bfl_labels(fl: np.ndarray, window: int = BFL_WINDOW) -> np.ndarray:
+    """BFL labels (int8) for one picker's FL stream."""
+    f = BflFilter(window)
+    return np.array([f.push(int(v)) for v in np.asarray(fl)], np.int8)

@@ -1,0 +1,122 @@
+"""``reproduce-paper``: calibrate on the picking + unloading sets, evaluate on the mixed set, write the report."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from harvestsim.errors import DatasetError
+
+from .attributes import attributes_of
+from .calibration import Calibration
+from .evaluation import Score, calibrate, choose_rule, evaluate_all, perceive_directory, pool
+from .pipeline import PipelineConfig
+from .report import figure_kde, figure_timelines, table_i, table_ii, table_iii, write_markdown
+
+SUBSETS = ("picking", "unloading", "mixed")
+
+
+@dataclass(frozen=True)
+class PaperResult:
+    calibration: Calibration
+    rule_validation: dict[str, float]
+    scores: dict[str, Score]
+    report: Path
+    figures: tuple[Path, ...]
+    calibration_path: Path
+    results_json: Path
+
+
+def ensure_dataset(data: Path | None, out_dir: Path, seed: int) -> Path:
+    """Use ``data`` (must hold picking/unloading/mixed) or generate the paper-preset dataset under ``out_dir``."""
+    if data is not None:
+        missing = [s for s in SUBSETS if not (data / s).is_dir()]
+        if missing:
+            raise DatasetError(f"{data}: missing dataset folder(s) {', '.join(missing)} (need {', '.join(SUBSETS)})")
+        return data
+    target = out_dir / "data"
+    if all((target / s).is_dir() for s in SUBSETS):
+        return target
+    try:
+        from harvestsim.video import generate_paper_dataset  # the renderer is only needed when generating
+    except ImportError:
+        generate_paper_dataset = _generate_paper_layout
+    generate_paper_dataset(target, seed=seed)
+    return target
+
+
+def _generate_paper_layout(out_dir: Path, seed: int = 0, n_videos: int = 6, n_frames: int = 50) -> Path:
+    """The paper's layout (6 clips of 50 frames, 2 pickers, 640x480 at 10 fps per set) from issue 3's renderer
+    parts; used only when ``harvestsim.video.generate_paper_dataset`` is not available."""
+    from harvestsim.video import RenderConfig, write_labelled_video
+    from harvestsim.video.timelines import paper_timeline, synth_distances
+
+    cfg = RenderConfig.preset("polytunnel")
+    for k, kind in enumerate(SUBSETS):
+        for i in range(n_videos):
+            rng = np.random.default_rng([seed, k, i])
+            timelines = [paper_timeline(kind, n_frames, rng) for _ in range(2)]
+            distances = [synth_distances(tl, n_frames, cfg, rng) for tl in timelines]
+            write_labelled_video(out_dir / kind / f"{kind}_{i:02d}", timelines, cfg, seed=int(rng.integers(2**31)),
+                                 n_frames=n_frames, distances=distances)
+    return out_dir
+
+
+def reproduce_paper(out_dir: Path, data: Path | None = None, config: PipelineConfig | None = None,
+                    seed: int = 0, progress: bool = True) -> PaperResult:
+    cfg = config or PipelineConfig()
+    out_dir = Path(out_dir)
+    root = ensure_dataset(None if data is None else Path(data), out_dir, seed)
+    calib = perceive_directory(root / "picking", cfg, progress) + perceive_directory(root / "unloading", cfg, progress)
+    test = perceive_directory(root / "mixed", cfg, progress)
+    form = cfg.attribute_form
+    validation = choose_rule(calib, form, seed)
+    finite = {r: v for r, v in validation.items() if np.isfinite(v)}
+    rule = max(finite, key=finite.__getitem__) if finite else "midpoint"
+    cal = calibrate(calib, form, rule, seed)
+    cal_path = cal.save(out_dir / "calibration.json")
+    evaluated = evaluate_all(calib, test, cal, seed)
+    scores = {k: v[0] for k, v in evaluated.items()}
+    rows = pool(calib)
+    figs = (
+        figure_kde(cal, attributes_of(rows.descriptors, form), rows.labels, out_dir / "fig5_kde.png"),
+        figure_timelines(evaluated["proposed"][1], out_dir / "fig6_timelines.png"),
+    )
+    n_test_frames = sum(int(r.gt_class.size) for r in test)
+    detected = sum(int(r.detected.sum()) for r in test)
+    sections = [
+        "# Reproduction of the seed paper's perception evaluation",
+        f"- Data: `{root}` ({len(calib)} calibration videos: picking + unloading; {len(test)} mixed test videos,"
+        f" {n_test_frames} picker-frames, {detected} with a matched detection).",
+        f"- Detector: `{cfg.detector}`; flow: `{cfg.flow.method}` on MOR crops (working height "
+        f"{cfg.flow.working_height or 'full'} px); attributes: `{form}` form.",
+        f"- Threshold rule chosen by 2-fold validation on the calibration videos: **{rule}** "
+        f"(validation FL accuracy: {', '.join(f'{k} {100 * v:.1f}%' for k, v in validation.items())}).",
+        "- Positive class: **Picking (P)**. TPR = P frames labelled P; TNR = NP frames labelled NP. Frames without"
+        " a matched detection or without flow (each track's first frame) are excluded and counted below.",
+        "- The paper's numbers come from its own videos and camera; ours from this dataset. No tuning toward them.",
+        "## Table I — silhouette of 1-D K-means per attribute",
+        table_i(cal),
+        "## Table II — k=2 cluster centres per class",
+        table_ii(cal),
+        "## Table III — FL classification on the mixed set (%)",
+        table_iii(scores),
+        f"Frames scored (proposed): {scores['proposed'].fl.n}; excluded (no detection / no flow): "
+        f"{scores['proposed'].fl.n_missing}.",
+        *(f"- Calibration note: {n}" for n in cal.notes),
+        "## Figures",
+        "![Fig. 5](fig5_kde.png)",
+        "![Fig. 6](fig6_timelines.png)",
+    ]
+    report = write_markdown(out_dir / "report.md", sections)
+    results = {
+        "detector": cfg.detector, "attribute_form": form, "threshold_rule": rule, "rule_validation": validation,
+        "scores": {k: {"fl": v.fl.as_dict(), "bfl": v.bfl.as_dict()} for k, v in scores.items()},
+    }
+    from harvestsim.dataset.writer import write_json_atomic
+
+    res_path = write_json_atomic(out_dir / "results.json", json.loads(json.dumps(results, default=float)))
+    return PaperResult(cal, validation, scores, report, figs, cal_path, res_path)

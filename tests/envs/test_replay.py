@@ -1,0 +1,104 @@
+"""Perception in the loop: replay = live on the same frames, class-faithful mapping, determinism."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from envs import LiveSource, ReplaySource, ReplayStreams, TrayDispatchEnv
+from harvestsim.activity import ACTIVITY_CODES, Activity
+from harvestsim.errors import ConfigError, UserInputError
+from harvestsim.world import ScenarioConfig, World
+
+P, NP = ACTIVITY_CODES[Activity.PICKING], ACTIVITY_CODES[Activity.IDLE]
+
+
+def _random_truth(n: int, ticks: int, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    blocks = rng.integers(0, 2, size=(n, ticks // 4 + 1)).repeat(4, axis=1)[:, :ticks]
+    return np.where(blocks == 1, P, NP).astype(np.int8)
+
+
+def _world() -> World:
+    return World(ScenarioConfig.preset("polytunnel"), np.random.default_rng(0))
+
+
+def test_mapping_never_shows_a_frame_of_the_wrong_class(tiny_library) -> None:
+    root, name, *_ = tiny_library
+    source = ReplaySource(library=name, root=str(root))
+    source.reset(_world(), np.random.default_rng(1))
+    truth = _random_truth(12, 400, seed=2)
+    for k in range(0, 400, 5):
+        fl = source.observe(truth[:, k : k + 5])
+        shown = source.streams.gt_class[source.last_positions]
+        expected = np.repeat(truth[:, k : k + 5] == P, 10, axis=1).astype(np.int8)
+        assert np.array_equal(shown, expected)
+        assert np.array_equal(fl, source.streams.fl[source.last_positions])
+
+
+def test_replay_plays_contiguous_runs(tiny_library) -> None:
+    root, name, *_ = tiny_library
+    source = ReplaySource(library=name, root=str(root))
+    source.reset(_world(), np.random.default_rng(3))
+    truth = np.full((12, 3), P, dtype=np.int8)
+    source.observe(truth)
+    steps = np.diff(source.last_positions, axis=1)
+    # inside one tick sequence the stream advances frame by frame, except where a run is used up and chained
+    assert (steps == 1).mean() > 0.9
+
+
+def test_replay_equals_live_on_the_same_frames(tiny_library) -> None:
+    root, name, *_ = tiny_library
+    replay = ReplaySource(library=name, root=str(root))
+    live = LiveSource(library=name, root=str(root))
+    truth = _random_truth(12, 60, seed=4)
+    replay.reset(_world(), np.random.default_rng(5))
+    live.reset(_world(), np.random.default_rng(5))
+    for k in range(0, 60, 5):
+        a, b = replay.observe(truth[:, k : k + 5]), live.observe(truth[:, k : k + 5])
+        assert np.array_equal(replay.last_positions, live.last_positions)
+        assert np.array_equal(a, b)
+    assert live.videos_perceived >= 1  # the pipeline really ran during the episode
+
+
+def test_replay_episodes_are_deterministic_per_seed(tiny_library) -> None:
+    root, name, *_ = tiny_library
+
+    def rollout(seed: int) -> list[np.ndarray]:
+        env = TrayDispatchEnv(
+            "paper", obs_source="replay", obs_kwargs={"library": name, "root": str(root)}, episode_s=300.0
+        )
+        obs, _ = env.reset(seed=seed)
+        out = [obs]
+        for _ in range(60):
+            obs, *_ = env.step(np.array([1]))
+            out.append(obs)
+        return out
+
+    a, b, c = rollout(7), rollout(7), rollout(8)
+    assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+    assert not all(np.array_equal(x, y) for x, y in zip(a, c, strict=True))
+
+
+def test_streams_validation_and_missing_library(tmp_path) -> None:
+    with pytest.raises(ConfigError, match="no Picking frames"):
+        ReplayStreams.from_streams([(np.zeros(5, np.int8), np.zeros(5, np.int8))])
+    with pytest.raises(ConfigError, match="differ in length"):
+        ReplayStreams.from_streams([(np.zeros(5, np.int8), np.zeros(4, np.int8))])
+    source = ReplaySource(library="nothing", root=str(tmp_path))
+    with pytest.raises(UserInputError, match="is not built"):
+        source.reset(_world(), np.random.default_rng(0))
+
+
+def test_error_persistence_recovers_the_confusion_model() -> None:
+    from harvestsim.observations import ConfusionSource
+
+    world = World(ScenarioConfig.preset("paper"), np.random.default_rng(0))
+    src = ConfusionSource(sensitivity=0.8, specificity=0.8, persistence=0.7)
+    src.reset(world, np.random.default_rng(1))
+    truth = np.where(np.random.default_rng(2).random((2, 1)) < 2, P, NP).repeat(3000, axis=1).astype(np.int8)
+    fl = src.observe(truth)
+    streams = ReplayStreams.from_streams(
+        [(np.ones(fl.shape[1], np.int8), fl[i]) for i in range(2)] + [(np.zeros(10, np.int8), np.zeros(10, np.int8))]
+    )
+    assert streams.error_persistence() == pytest.approx(0.7, abs=0.05)

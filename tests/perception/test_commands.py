@@ -1,0 +1,68 @@
+"""The perceive / calibrate / reproduce-paper commands on tiny real files (no mocks)."""
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from harvestsim.cli import main
+from perception.calibration import load_calibration
+from perception.paper import reproduce_paper
+from perception.pipeline import PipelineConfig
+
+
+@pytest.fixture
+def toy_dataset(tmp_path: Path, make_toy_video) -> Path:
+    root = tmp_path / "ds"
+    for i in range(2):
+        make_toy_video(root / f"v{i}", n_frames=14, seed=i)
+    return root
+
+
+def test_calibrate_then_perceive(toy_dataset: Path, tmp_path: Path, capsys) -> None:
+    cal_path = tmp_path / "cal.json"
+    assert main(["calibrate", str(toy_dataset), "--out", str(cal_path), "--detector", "oracle", "--no-progress"]) == 0
+    printed = capsys.readouterr().out
+    assert "Table I" in printed and "Table II" in printed
+    assert load_calibration(cal_path).form == "normalised"
+    out = tmp_path / "out"
+    rc = main(["perceive", str(toy_dataset / "v0"), "--calibration", str(cal_path), "--out", str(out),
+               "--detector", "oracle", "--no-progress"])
+    assert rc == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["positive_class"] == "picking" and metrics["fl"]["n"] > 0
+    lines = (out / "features.csv").read_text().splitlines()
+    assert lines[0].startswith("frame,track_id,picker") and len(lines) == 1 + 2 * 14
+    cap = cv2.VideoCapture(str(out / "annotated.mp4"))
+    assert int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == 14
+    cap.release()
+
+
+def test_perceive_mismatched_calibration_is_one_line_error(toy_dataset: Path, tmp_path: Path, capsys) -> None:
+    cal_path = tmp_path / "cal.json"
+    main(["calibrate", str(toy_dataset), "--out", str(cal_path), "--detector", "oracle", "--no-progress"])
+    capsys.readouterr()
+    rc = main(["perceive", str(toy_dataset / "v0"), "--calibration", str(cal_path), "--attributes", "paper",
+               "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert rc == 2 and "calibrated for attributes 'normalised'" in err and "Traceback" not in err
+    assert main(["perceive", str(tmp_path / "nothing"), "--out", str(tmp_path / "o")]) == 2
+    assert main(["perceive", str(toy_dataset / "v0"), "--detector", "maskrcnn", "--out", str(tmp_path / "o")]) == 2
+    assert "not built yet" in capsys.readouterr().err
+
+
+def test_reproduce_paper_report_on_tiny_dataset(tmp_path: Path, make_toy_video) -> None:
+    data = tmp_path / "paper"
+    for kind in ("picking", "unloading", "mixed"):
+        for i in range(2):
+            make_toy_video(data / kind / f"{kind}{i}", n_frames=12, seed=10 * i + len(kind))
+    res = reproduce_paper(tmp_path / "out", data, PipelineConfig(detector="oracle"), progress=False)
+    text = res.report.read_text()
+    for needle in ("Table I", "Table II", "Table III", "84.18 / 89.06 / 75.00", "fig5_kde.png", "Picking (P)"):
+        assert needle in text
+    for fig in res.figures:
+        assert fig.stat().st_size > 1000
+    assert set(res.scores) >= {"proposed", "i", "ii", "iii", "logreg", "gboost", "gru"}
+    assert np.isfinite(res.scores["proposed"].fl.accuracy)
