@@ -30,7 +30,9 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff format --check . || true
 
 bench: $(STAMP)
-	$(PY) benchmarks/env_step.py
+	$(PY) -m benchmarks.env_step
+	$(PY) -m benchmarks.render
+	$(PY) -m benchmarks.perception
 
 clean-venv:
 	rm -rf $(VENV)

@@ -53,7 +53,7 @@ class BenchmarkSpec:
     decision_interval_s: float = 5.0
     library: str = "default"
     cache_dir: str | None = None  # clip-library cache (None: the usual cache location)
-    ladder: tuple[float, ...] = (0.6, 0.7, 0.8, 0.9)  # confusion sensitivity = specificity levels
+    ladder: tuple[float, ...] = (0.5, 0.6, 0.7, 0.8, 0.9)  # confusion sensitivity = specificity levels
 
 
 @dataclass(frozen=True)

@@ -3,7 +3,7 @@ Farneback on MOR crops, descriptors, FL, BFL) beside bare Farneback on the same 
 all measured in this run. Frames are decoded beforehand (decoding is not counted).
 
 Goals (issue 4): pipeline >= 50 fps, >= 0.8x bare-crop Farneback, >= 5x full-frame Farneback.
-Run: .venv/bin/python benchmarks/perception.py [--frames 60]
+Run: .venv/bin/python -m benchmarks.perception [--frames 60]
 """
 
 from __future__ import annotations

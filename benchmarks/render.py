@@ -1,7 +1,7 @@
 """Rendering speed: frames/s drawing 640x480 with 2 pickers and masks (goal >= 150 fps on one core), beside
 the cost of encoding the same frames (mp4v, MJPG) and their masks, all measured in this run.
 
-    .venv/bin/python benchmarks/render.py [--frames 300] [--look polytunnel]
+    .venv/bin/python -m benchmarks.render [--frames 300] [--look polytunnel]
 """
 
 from __future__ import annotations

@@ -14,6 +14,7 @@ Runs are drawn with probability proportional to their length, from ``self.np_ran
 
 from __future__ import annotations
 
+import bisect
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -121,16 +122,21 @@ class ReplaySource:
         n = len(world.pickers)
         self._rng = rng
         self._frames = world.scenario.frames_per_tick
-        self._cumlen = [np.cumsum(r[:, 1] - r[:, 0]) for r in s.runs]
+        # plain Python lists: a jump is a bisect plus one pre-drawn uniform, a few microseconds
+        self._cumlen = [np.cumsum(r[:, 1] - r[:, 0]).tolist() for r in s.runs]
+        self._runs = [[(int(a), int(b)) for a, b in r] for r in s.runs]
+        self._uniforms: list[float] = []
         self.pos = np.zeros(n, dtype=np.int64)
         self.end = np.zeros(n, dtype=np.int64)
         self.cls = np.full(n, -1, dtype=np.int8)
         self.last_positions: np.ndarray | None = None  # library frame index behind every label (tests, live)
 
     def _jump(self, i: int, c: int, settle: bool) -> None:
+        if not self._uniforms:
+            self._uniforms = self._rng.random(1024).tolist()[::-1]
         cum = self._cumlen[c]
-        k = int(np.searchsorted(cum, self._rng.random() * cum[-1], side="right"))
-        start, end = self.streams.runs[c][min(k, len(cum) - 1)]
+        k = bisect.bisect_right(cum, self._uniforms.pop() * cum[-1])
+        start, end = self._runs[c][min(k, len(cum) - 1)]
         offset = min(self.settle_frames, (end - start) // 2) if settle else 0
         self.pos[i], self.end[i], self.cls[i] = start + offset, end, c
 
@@ -139,7 +145,13 @@ class ReplaySource:
         n, ticks = truth.shape
         f = self._frames
         positions = np.empty((n, ticks * f), dtype=np.int64)
-        for i in range(n):
+        # Fast path, vectorised: the class holds for the whole step and the current run has frames enough.
+        length = ticks * f
+        same = (truth == truth[:, :1]).all(axis=1) & (truth[:, 0] == self.cls) & (self.end - self.pos > length)
+        if same.any():
+            positions[same] = self.pos[same, None] + np.arange(length)
+            self.pos[same] += length
+        for i in np.flatnonzero(~same):
             k = 0
             while k < ticks:  # one segment of equal class at a time (usually the whole step)
                 c = int(truth[i, k])

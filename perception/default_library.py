@@ -11,6 +11,7 @@ from pathlib import Path
 
 from harvestsim.dataset import load_video
 from harvestsim.errors import DatasetError
+from harvestsim.world import ScenarioConfig
 
 from .calibration import Calibration, load_calibration
 from .library import BuildReport, build_library, cache_root
@@ -22,14 +23,14 @@ class DefaultLibrarySpec:
     """What the default library is made of (part of its cache paths, so a change builds a new one)."""
 
     detector: str = "background"
-    sessions: int = 2
-    minutes: float = 6.0
+    sessions: int = 3
+    minutes: float = 5.0
     seed: int = 0
     calibration_seed: int = 0
 
     @property
     def tag(self) -> str:
-        return f"v1-{self.detector}-s{self.sessions}-m{self.minutes:g}-seed{self.seed}"
+        return f"v2-{self.detector}-s{self.sessions}-m{self.minutes:g}-seed{self.seed}"
 
 
 def _video_ok(directory: Path) -> bool:
@@ -61,16 +62,36 @@ def default_calibration(spec: DefaultLibrarySpec, root: Path, progress: bool) ->
     return cal
 
 
+def condensed_scenario() -> ScenarioConfig:
+    """The paper scenario with events condensed for filming: trays fill in a third of the time and walks and
+    breaks come three times as often, so a few minutes of video hold many NP episodes (waiting, exchanges,
+    walks). Replay uses only their per-frame perception; the env's own world model decides every duration."""
+    base = ScenarioConfig.preset("paper")
+    p = base.pickers
+    return base.replace(
+        name="paper-condensed",
+        pickers=p.replace(
+            fill_time_scale=1 / 3,
+            walk_rate_per_h=3 * p.walk_rate_per_h,
+            break_rate_per_h=3 * p.break_rate_per_h,
+            break_duration_s=30.0,
+        ),
+    )
+
+
 def session_videos(spec: DefaultLibrarySpec, root: Path, progress: bool) -> list[Path]:
-    """Generate (or reuse) the synthetic sessions: the paper scenario's two pickers, one camera per session."""
+    """Generate (or reuse) the synthetic sessions: two pickers filmed from their row head, one video each."""
     from harvestsim.video.datasets import generate_library_dataset
+    from harvestsim.world import simulate_activity_timelines
 
     videos = []
     for k in range(spec.sessions):
-        out = root / "videos" / f"sessions-{spec.tag}" / f"seed_{spec.seed + k}"
+        seed = spec.seed + k
+        out = root / "videos" / f"sessions-{spec.tag}" / f"seed_{seed}"
         video = out / "session_00"
         if not _video_ok(video):
-            generate_library_dataset(out, minutes=spec.minutes, seed=spec.seed + k, progress=progress)
+            timelines = simulate_activity_timelines(condensed_scenario(), spec.minutes * 60.0, seed)
+            generate_library_dataset(out, minutes=spec.minutes, seed=seed, timelines=timelines, progress=progress)
         videos.append(video)
     return videos
 

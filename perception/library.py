@@ -25,7 +25,7 @@ import numpy as np
 from tqdm import tqdm
 
 from harvestsim.activity import ACTIVITY_CODES, Activity
-from harvestsim.dataset import LABELS_FILE, MASKS_FILE, load_video
+from harvestsim.dataset import BACKGROUND_FILE, LABELS_FILE, MASKS_FILE, load_video
 from harvestsim.errors import UserInputError
 
 from .calibration import Calibration, load_calibration
@@ -80,10 +80,10 @@ def _hash_file(h: Any, path: Path) -> None:
 
 
 def entry_key(video_dir: Path, config: PipelineConfig, calibration: Calibration) -> str:
-    """Content hash of the video file + labels (+ masks) + pipeline configuration + calibration."""
+    """Content hash of the video file + labels (+ masks, + empty-scene plate) + pipeline configuration + calibration."""
     video = load_video(video_dir, verify_frames=False)
     h = hashlib.sha256(f"harvestsim-library-{LIBRARY_FORMAT}".encode())
-    for path in (video.video_path, video_dir / LABELS_FILE, video_dir / MASKS_FILE):
+    for path in (video.video_path, video_dir / LABELS_FILE, video_dir / MASKS_FILE, video_dir / BACKGROUND_FILE):
         if path.exists():
             _hash_file(h, path)
     h.update(json.dumps(asdict(config), sort_keys=True, default=str).encode())

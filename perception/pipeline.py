@@ -100,6 +100,21 @@ def _gt_boxes(video, t: int) -> np.ndarray:
     return np.array([p.boxes[t] for p in video.labels.pickers], np.float32).reshape(-1, 4)
 
 
+def prime_detector(detector, video, frames: list[np.ndarray] | None = None) -> None:
+    """Start a background detector from the video's empty-scene plate (``background.png``) when it has one and
+    the config allows it, else from the median of ``prime_frames`` frames sampled across the clip."""
+    if not isinstance(detector, BackgroundDetector):
+        return
+    c, n = detector.config, video.labels.n_frames
+    plate = video.background() if c.use_plate else None
+    if plate is not None:
+        detector.prime_plate(plate)
+    elif c.prime_frames > 0 and n > 0:
+        idx = set(np.linspace(0, n - 1, min(n, c.prime_frames)).round().astype(int).tolist())
+        source = frames if frames is not None else video.frames()
+        detector.prime(f for i, f in enumerate(source) if i in idx)
+
+
 def run_pipeline(
     video,
     config: PipelineConfig | None = None,
@@ -113,10 +128,7 @@ def run_pipeline(
     lab = video.labels
     n, n_pickers = lab.n_frames, len(lab.pickers)
     detector = make_detector(cfg.detector, video=video, background=cfg.background)
-    if isinstance(detector, BackgroundDetector) and cfg.background.prime_frames > 0:
-        idx = set(np.linspace(0, n - 1, min(n, cfg.background.prime_frames)).round().astype(int).tolist())
-        source = frames if frames is not None else video.frames()
-        detector.prime(f for i, f in enumerate(source) if i in idx)
+    prime_detector(detector, video, frames)
     tracker = IouTracker(cfg.tracker)
     flow = FlowEstimator(cfg.flow)
     gt_class = np.stack([p.class_labels(n) for p in lab.pickers], axis=1) if n_pickers else np.zeros((n, 0), np.int8)

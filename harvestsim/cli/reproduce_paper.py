@@ -13,8 +13,9 @@ def register(sub) -> None:
     p.add_argument("--data", type=Path, default=None,
                    help="dataset with picking/ unloading/ mixed/ (default: generate the paper preset under --out)")
     p.add_argument("--out", type=Path, default=Path("results/paper"), help="output folder (default results/paper)")
-    p.add_argument("--detector", default="oracle",
-                   help="ODM backend: oracle (default: isolates the later stages), background, maskrcnn")
+    p.add_argument("--detector", default="background",
+                   help="ODM backend: background (default, the paper's fixed camera), oracle (isolates the later "
+                        "stages), maskrcnn")
     p.add_argument("--attributes", default="normalised", choices=["normalised", "paper"],
                    help="attribute form (paper = raw px/frame min/max, to compare with its numbers)")
     p.add_argument("--flow", default="farneback", choices=["farneback", "dis"], help="optical flow method")

@@ -6,11 +6,13 @@ from __future__ import annotations
 
 from .cvat import CVAT_ACTIVITY_ALIASES, import_cvat, parse_cvat_xml
 from .masks import MASKS_FILE, MaskEncoder, MaskStore
+from .plate import BACKGROUND_FILE, read_background, write_background
 from .reader import LabelledVideo, find_videos, load_video, read_labels
 from .schema import LABELS_FILE, SCHEMA_VERSION, PickerLabels, VideoLabels, validate_labels
 from .writer import LabelledVideoWriter, write_labels
 
 __all__ = [
+    "BACKGROUND_FILE",
     "CVAT_ACTIVITY_ALIASES",
     "LABELS_FILE",
     "MASKS_FILE",
@@ -25,7 +27,9 @@ __all__ = [
     "import_cvat",
     "load_video",
     "parse_cvat_xml",
+    "read_background",
     "read_labels",
     "validate_labels",
+    "write_background",
     "write_labels",
 ]

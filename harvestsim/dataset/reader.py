@@ -11,6 +11,7 @@ import numpy as np
 from harvestsim.errors import DatasetError
 
 from .masks import MaskStore
+from .plate import BACKGROUND_FILE, read_background
 from .schema import LABELS_FILE, VideoLabels, labels_from_json
 from .video_io import probe_video, read_frames
 
@@ -69,6 +70,15 @@ class LabelledVideo:
             raise DatasetError(f"{self.directory}: this video has no masks file")
         return self._masks.crops(frame_index)
 
+    @property
+    def background_path(self) -> Path:
+        return self.directory / BACKGROUND_FILE
+
+    def background(self) -> np.ndarray | None:
+        """The optional empty-scene plate ``background.png`` as BGR uint8 (H, W, 3), None when the video has none;
+        DatasetError naming the file when it is unreadable or of another size."""
+        return read_background(self.background_path, self.labels.width, self.labels.height)
+
 
 def load_video(directory: str | Path, *, verify_frames: bool = True) -> LabelledVideo:
     """Open a video directory and validate labels, video (size and decoded frame count) and masks.
@@ -100,6 +110,7 @@ def load_video(directory: str | Path, *, verify_frames: bool = True) -> Labelled
             n_frames=labels.n_frames,
             n_pickers=len(labels.pickers),
         )
+    read_background(directory / BACKGROUND_FILE, labels.width, labels.height)  # optional; checked when present
     return LabelledVideo(directory, labels, masks)
 
 

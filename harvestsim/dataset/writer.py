@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from .masks import MASKS_FILE, MaskEncoder
+from .plate import BACKGROUND_FILE, write_background
 from .schema import LABELS_FILE, SCHEMA_VERSION, PickerLabels, VideoLabels, labels_to_json
 from .video_io import VideoFileWriter, codec_for
 
@@ -71,8 +72,19 @@ class LabelledVideoWriter:
             self._masks.add_crops(mask_crops)
         self.n_frames += 1
 
-    def finish(self, pickers: tuple[PickerLabels, ...], *, source: str = "synthetic", meta: dict | None = None) -> Path:
-        """Close the video, write masks and labels; returns the video directory."""
+    def finish(
+        self,
+        pickers: tuple[PickerLabels, ...],
+        *,
+        source: str = "synthetic",
+        meta: dict | None = None,
+        background: np.ndarray | None = None,
+    ) -> Path:
+        """Close the video, write masks, the optional empty-scene plate (``background.png``) and labels; returns
+        the video directory."""
+        if background is not None and np.asarray(background).shape != (self.height, self.width, 3):
+            raise ValueError(f"background plate must be ({self.height}, {self.width}, 3), got "
+                             f"{np.asarray(background).shape}")
         labels = VideoLabels(
             schema_version=SCHEMA_VERSION,
             fps=float(self.fps),
@@ -93,6 +105,10 @@ class LabelledVideoWriter:
             raise
         if self._masks is not None:
             self._masks.save(self.out_dir / MASKS_FILE)
+        if background is not None:
+            write_background(self.out_dir, background)
+        else:
+            (self.out_dir / BACKGROUND_FILE).unlink(missing_ok=True)  # a rewrite must not keep a stale plate
         write_json_atomic(self.out_dir / LABELS_FILE, labels_json)
         return self.out_dir
 

@@ -3,7 +3,7 @@ animated from activity timelines, seeded dataset challenges, and pixel-exact gro
 
 from __future__ import annotations
 
-from .clip import RenderedClip, render_clip, write_labelled_video
+from .clip import RenderedClip, empty_scene_plate, render_clip, write_labelled_video
 from .config import CHALLENGES, LOOKS, RenderConfig
 from .renderer import RenderedFrame, iter_frames
 
@@ -13,6 +13,7 @@ __all__ = [
     "RenderConfig",
     "RenderedClip",
     "RenderedFrame",
+    "empty_scene_plate",
     "iter_frames",
     "render_clip",
     "write_labelled_video",

@@ -14,7 +14,7 @@ from harvestsim.activity import ActivitySegment
 from harvestsim.dataset import LabelledVideoWriter, PickerLabels
 
 from .config import RenderConfig
-from .renderer import iter_frames
+from .renderer import ClipRenderer, iter_frames
 
 
 @dataclass(frozen=True)
@@ -75,6 +75,14 @@ def render_clip(
     return RenderedClip(frames, masks, _picker_labels(timelines, boxes, n, None), backgrounds)
 
 
+def empty_scene_plate(config: RenderConfig, seed: int, n_frames: int, samples: int = 5, spacing: int = 2) -> np.ndarray:
+    """The clip's camera view without pickers: per-pixel median of its first ``samples`` frames (every ``spacing``-th)
+    drawn empty, like a short recording of the row before work starts (same lighting, shake, noise and wind)."""
+    renderer = ClipRenderer(config, [], max(1, n_frames), seed, draw_pickers=False)
+    indices = range(0, max(1, min(n_frames, samples * spacing)), max(1, spacing))
+    return np.median(np.stack([renderer.render(i).image for i in indices]), axis=0).astype(np.uint8)
+
+
 def write_labelled_video(
     out_dir: str | Path,
     timelines: Sequence[Sequence[ActivitySegment]],
@@ -87,8 +95,10 @@ def write_labelled_video(
     video_file: str = "video.mp4",
     meta: dict | None = None,
     progress: bool = False,
+    background_plate: bool = True,
 ) -> Path:
-    """Render and stream a clip into a labelled-video directory (video, masks.npz, labels.json)."""
+    """Render and stream a clip into a labelled-video directory (video, masks.npz, labels.json and, with
+    ``background_plate``, the empty-scene ``background.png`` from ``empty_scene_plate``)."""
     config = config or RenderConfig()
     n = _n_frames(timelines, n_frames)
     boxes = np.full((n, len(timelines), 4), np.nan, np.float32)
@@ -103,5 +113,7 @@ def write_labelled_video(
                                           unit="frame", leave=False)):
             writer.add(rendered.image, rendered.crops)
             boxes[i] = rendered.boxes
-        return writer.finish(_picker_labels(timelines, boxes, n, track_ids), source="synthetic", meta=info)
+        plate = empty_scene_plate(config, seed, n) if background_plate else None
+        return writer.finish(_picker_labels(timelines, boxes, n, track_ids), source="synthetic", meta=info,
+                             background=plate)
 

@@ -43,10 +43,19 @@ def simulate_activity_timelines(
     duration_s: float = 600.0,
     seed: int = 0,
     fps: float = 10.0,
+    start_within_m: float | None = 4.0,
 ) -> list[PickerTimeline]:
-    """Run the world for ``duration_s`` and return each picker's ground-truth timeline at ``fps``."""
+    """Run the world for ``duration_s`` and return each picker's ground-truth timeline at ``fps``.
+
+    ``start_within_m`` starts every picker within that many metres of the row head, where the headland camera
+    stands, so a session of minutes stays in its view (None keeps the scenario's mid-shift start).
+    """
     config = ScenarioConfig.preset(scenario) if isinstance(scenario, str) else scenario
     config = config.replace(fps=fps) if config.fps != fps else config
+    if start_within_m is not None:
+        half = config.field.row_length_m / 2
+        spread = min(max(start_within_m, 0.0) / half, 1.0)
+        config = config.replace(pickers=config.pickers.replace(start_position_spread=spread))
     world = World(config, np.random.default_rng(seed), record_events=False)
     n_ticks = round(duration_s / config.tick_s)
     per_tick = config.frames_per_tick

@@ -37,7 +37,8 @@ def write_toy_video(out: Path, n_frames: int = 16, width: int = 160, height: int
             (ActivitySegment(0, n_frames, Activity.PICKING),),
             (ActivitySegment(0, n_frames, Activity.WALKING),),
         ]
-        return writer.finish(tuple(PickerLabels(i, segs[i], boxes[i]) for i in range(2)))
+        # the empty scene ships as background.png, as a fixed field camera's videos do
+        return writer.finish(tuple(PickerLabels(i, segs[i], boxes[i]) for i in range(2)), background=background)
 
 
 @pytest.fixture

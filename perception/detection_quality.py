@@ -1,0 +1,72 @@
+"""How well an ODM finds the labelled pickers: box recall and precision at an IoU threshold, per video and pooled,
+plus the share of the frame marked foreground (background detector) and the detector's own frame rate."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .detectors import BackgroundDetector, make_detector
+from .pipeline import PipelineConfig, prime_detector
+from .tracking import match_to_ground_truth
+
+
+@dataclass(frozen=True)
+class DetectionQuality:
+    """Counts over one or more videos; visible = labelled picker boxes that are not NaN."""
+
+    visible: int
+    found: int  # visible pickers matched by a detection at IoU >= min_iou (one-to-one)
+    detections: int
+    matched: int  # detections matched to a visible picker
+    foreground: float  # mean share of the frame marked foreground (NaN for detectors without a mask model)
+    frames: int
+    seconds: float  # detector time (priming included)
+
+    @property
+    def recall(self) -> float:
+        return self.found / self.visible if self.visible else float("nan")
+
+    @property
+    def precision(self) -> float:
+        return self.matched / self.detections if self.detections else float("nan")
+
+    @property
+    def fps(self) -> float:
+        return self.frames / self.seconds if self.seconds > 0 else float("nan")
+
+    def __add__(self, other: DetectionQuality) -> DetectionQuality:
+        n = self.frames + other.frames
+        fg = (self.foreground * self.frames + other.foreground * other.frames) / n if n else float("nan")
+        return DetectionQuality(self.visible + other.visible, self.found + other.found,
+                                self.detections + other.detections, self.matched + other.matched, fg, n,
+                                self.seconds + other.seconds)
+
+
+def detection_quality(video, config: PipelineConfig | None = None, frames: list[np.ndarray] | None = None,
+                      min_iou: float = 0.3) -> DetectionQuality:
+    """Run ``config``'s detector (primed as the pipeline primes it) over ``video`` and count box matches."""
+    cfg = config or PipelineConfig()
+    frames = frames if frames is not None else list(video.frames())
+    t0 = time.perf_counter()
+    detector = make_detector(cfg.detector, video=video, background=cfg.background)
+    prime_detector(detector, video, frames)
+    seconds = time.perf_counter() - t0
+    visible = found = detections = matched = 0
+    fg_share: list[float] = []
+    for t, frame in enumerate(frames):
+        t0 = time.perf_counter()
+        dets = detector.detect(frame, t)
+        seconds += time.perf_counter() - t0
+        gt = np.array([p.boxes[t] for p in video.labels.pickers], np.float32).reshape(-1, 4)
+        pairs = match_to_ground_truth(dets.boxes, gt, min_iou) if len(dets) else []
+        visible += int(np.isfinite(gt).all(axis=1).sum())
+        found += len(pairs)
+        matched += len(pairs)
+        detections += len(dets)
+        if isinstance(detector, BackgroundDetector):
+            fg_share.append(float(dets.masks.any(axis=0).mean()) if len(dets) else 0.0)
+    fg = float(np.mean(fg_share)) if fg_share else float("nan")
+    return DetectionQuality(visible, found, detections, matched, fg, len(frames), seconds)
