@@ -1,6 +1,6 @@
 """Trained policy vs the rule-based agents on the same test seeds: one table plus paired differences.
 
-    .venv/bin/python benchmarks/learned_vs_rules.py --agent ppo:runs/ppo-polytunnel/model.zip --episodes 20
+    .venv/bin/python -m benchmarks.learned_vs_rules --agent ppo:runs/ppo-polytunnel/model.zip --episodes 20
 
 Every agent goes through ``agents.evaluation.evaluate`` (the code behind ``harvestsim evaluate``): same
 scenario, observation source, seeds 0 .. episodes-1 and metrics. Paired differences (agent − BFL per seed,
@@ -29,7 +29,11 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=20)
     parser.add_argument("--out", type=Path, default=Path("runs/learned-vs-rules"))
     args = parser.parse_args()
-    kwargs = {"sensitivity": args.sensitivity, "specificity": args.specificity} if args.obs == "confusion" else {}
+    kwargs: dict[str, float | str] = {}
+    if args.obs == "confusion":
+        kwargs = {"sensitivity": args.sensitivity, "specificity": args.specificity}
+    elif args.obs in ("replay", "live"):
+        kwargs = {"library": "default"}  # as `harvestsim evaluate --obs replay` passes it
     names = [*args.rules.split(","), *args.agent]
     results = [
         evaluate(

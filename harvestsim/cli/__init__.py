@@ -21,6 +21,7 @@ from . import library as _library
 from . import perceive as _perceive
 from . import reproduce_paper as _reproduce_paper
 from . import sweep_perception as _sweep_perception
+from . import train as _train
 
 # Sub-command modules, in the order `--help` lists them. Later issues append theirs here.
 _COMMANDS = [
@@ -33,6 +34,7 @@ _COMMANDS = [
     _calibrate,
     _generate,
     _import_cvat,
+    _train,
 ]
 
 

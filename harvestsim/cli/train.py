@@ -1,0 +1,99 @@
+"""`harvestsim train`: train an SB3 dispatch policy (PPO, A2C, MaskablePPO, DQN) into runs/NAME; resumable."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from .evaluate import obs_kwargs_from, prepare_observations
+from .library import add_library_arguments
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser(
+        "train",
+        help="train a learned dispatch policy (stable-baselines3)",
+        description="Train PPO / A2C / MaskablePPO / DQN on TrayDispatch; writes model.zip, vecnormalize.pkl, "
+        "config.json, checkpoints, validation scores and a learning-curve PNG into --out. "
+        "Score the result with `harvestsim evaluate --agent ALGO:OUT/model.zip`.",
+    )
+    parser.add_argument("--algo", default="maskable-ppo", help="ppo, a2c, maskable-ppo (default), dqn")
+    parser.add_argument("--scenario", default="polytunnel", help="scenario preset: paper, polytunnel, orchard")
+    parser.add_argument(
+        "--obs", default="confusion", help="observation source: confusion (default), oracle, replay, live"
+    )
+    parser.add_argument("--sensitivity", type=float, default=None, help="confusion source: P(FL=P | picking)")
+    parser.add_argument("--specificity", type=float, default=None, help="confusion source: P(FL=NP | not picking)")
+    parser.add_argument("--persistence", type=float, default=None, help="confusion source: error run persistence")
+    parser.add_argument(
+        "--action",
+        default="",
+        help="action mode: call (per-picker 'send a robot', default for PPO/A2C), dispatch (per-robot orders), "
+        "discrete (DQN, the only one it supports)",
+    )
+    parser.add_argument(
+        "--features", default="fill", help="extra per-picker observation features: fill (default), none"
+    )
+    parser.add_argument("--policy", default="auto", help="network: auto (default), mlp, per-picker")
+    parser.add_argument("--timesteps", type=int, default=200_000, help="environment steps (5 s decisions)")
+    parser.add_argument("--seed", type=int, default=0, help="training seed (episodes use disjoint env seeds)")
+    parser.add_argument("--out", type=Path, required=True, help="run directory, e.g. runs/NAME")
+    parser.add_argument("--n-envs", type=int, default=1, help="parallel envs (SubprocVecEnv when > 1)")
+    parser.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+    parser.add_argument("--shift-minutes", type=float, default=60.0, help="episode length in simulated minutes")
+    parser.add_argument("--learning-rate", type=float, default=3e-4)
+    parser.add_argument("--n-steps", type=int, default=512, help="PPO/A2C rollout steps per env")
+    parser.add_argument("--batch-size", type=int, default=256)
+    parser.add_argument("--ent-coef", type=float, default=0.0)
+    parser.add_argument("--gamma", type=float, default=0.99)
+    parser.add_argument("--eval-every", type=int, default=20_000, help="timesteps between validation runs")
+    parser.add_argument("--eval-episodes", type=int, default=3, help="validation episodes (seeds 500000, ...)")
+    parser.add_argument("--checkpoint-every", type=int, default=20_000, help="timesteps between checkpoints")
+    parser.add_argument("--torch-threads", type=int, default=1, help="torch threads per process")
+    parser.add_argument(
+        "--max-minutes", type=float, default=0.0, help="wall-clock budget: stop early and save when spent (0 = none)"
+    )
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    add_library_arguments(parser)  # replay / live observations: which clip library
+    parser.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from agents.learned.config import TrainConfig
+    from agents.learned.training import train
+
+    cfg = TrainConfig(
+        algo=args.algo,
+        scenario=args.scenario,
+        obs=args.obs,
+        obs_kwargs=obs_kwargs_from(args),
+        action=args.action,
+        features=args.features,
+        policy=args.policy,
+        timesteps=args.timesteps,
+        seed=args.seed,
+        n_envs=args.n_envs,
+        episode_s=args.shift_minutes * 60.0,
+        learning_rate=args.learning_rate,
+        n_steps=args.n_steps,
+        batch_size=args.batch_size,
+        ent_coef=args.ent_coef,
+        gamma=args.gamma,
+        eval_every=args.eval_every,
+        eval_episodes=args.eval_episodes,
+        checkpoint_every=args.checkpoint_every,
+        torch_threads=args.torch_threads,
+        max_minutes=args.max_minutes,
+    )
+    prepare_observations(args)  # checks --obs; builds the default clip library for replay when missing
+    result = train(cfg, args.out, resume=args.resume, progress=not args.no_progress)
+    print(
+        f"trained {cfg.algo} ({cfg.action_mode} actions) for {result.timesteps} steps "
+        f"({result.steps_per_s:.0f} steps/s over {result.wall_s:.0f} s this session)"
+    )
+    if result.last_validation:
+        v = result.last_validation
+        print(f"validation: latency {v['latency_mean_s']} s, false dispatches {v['false_dispatches']}")
+    print(f"wrote {result.model_path} (score it: harvestsim evaluate --agent {cfg.algo}:{result.model_path})")
+    print(f"learning curve: {result.curve_path}")
+    return 0
