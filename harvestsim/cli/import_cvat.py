@@ -1,5 +1,5 @@
 """`harvestsim import-cvat`: turn a CVAT "CVAT for video 1.1" XML export plus its video into a labelled-video
-directory (see docs/dataset.md for the attribute mapping)."""
+directory (see README "Labelled videos" for the attribute mapping)."""
 
 from __future__ import annotations
 

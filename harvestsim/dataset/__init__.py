@@ -1,5 +1,5 @@
 """The labelled-video dataset format: one directory per video holding the video file, ``labels.json`` and an
-optional ``masks.npz`` (see docs/dataset.md). Synthetic and real (user-labelled) videos load the same way.
+optional ``masks.npz`` (see README "Labelled videos"). Synthetic and real (user-labelled) videos load the same way.
 """
 
 from __future__ import annotations

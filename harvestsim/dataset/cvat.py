@@ -1,6 +1,6 @@
 """Import of CVAT "CVAT for video 1.1" XML exports (box tracks with an activity attribute) into the format.
 
-Mapping (documented in docs/dataset.md):
+Mapping (documented in README "Labelled videos"):
 - each ``<track>`` with ``<box>`` children becomes one picker; ``track_id`` = the track's ``id``;
 - boxes between two listed frames are linearly interpolated (CVAT's own rule for interpolation tracks);
   a box with ``outside="1"`` hides the track until its next listed box; after the last visible box the

@@ -1,6 +1,6 @@
 """The labelled-video labels schema (``labels.json``): typed records plus JSON encode/decode with validation.
 
-Version 1 layout (documented in docs/dataset.md)::
+Version 1 layout (documented in README "Labelled videos")::
 
     {"schema": "harvestsim.labelled-video", "schema_version": 1, "source": "synthetic",
      "video": "video.mp4", "masks": "masks.npz" | null, "fps": 10.0, "width": 640, "height": 480,
