@@ -18,10 +18,11 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from harvestsim.atomic import atomic_write_text
+
 from .evaluation import (
     EvaluationResult,
     EvaluationSpec,
-    atomic_write_text,
     format_table,
     make_env,
     run_episode,

@@ -15,7 +15,7 @@ import numpy as np
 def _save(fig: Any, path: Path) -> Path:
     import io
 
-    from .evaluation import atomic_write_bytes
+    from harvestsim.atomic import atomic_write_bytes
 
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")

@@ -11,9 +11,10 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from harvestsim.atomic import atomic_write_text
 from harvestsim.errors import UserInputError
 
-from .evaluation import EvaluationSpec, atomic_write_text, json_safe, make_env, run_episode
+from .evaluation import EvaluationSpec, json_safe, make_env, run_episode
 from .registry import make_agent
 
 

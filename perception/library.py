@@ -14,7 +14,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import tempfile
 import zipfile
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
@@ -25,6 +24,7 @@ import numpy as np
 from tqdm import tqdm
 
 from harvestsim.activity import ACTIVITY_CODES, Activity
+from harvestsim.atomic import atomic_open, atomic_write_json
 from harvestsim.dataset import BACKGROUND_FILE, LABELS_FILE, MASKS_FILE, load_video
 from harvestsim.errors import UserInputError
 
@@ -86,7 +86,12 @@ def entry_key(video_dir: Path, config: PipelineConfig, calibration: Calibration)
     for path in (video.video_path, video_dir / LABELS_FILE, video_dir / MASKS_FILE, video_dir / BACKGROUND_FILE):
         if path.exists():
             _hash_file(h, path)
-    h.update(json.dumps(asdict(config), sort_keys=True, default=str).encode())
+    fields = asdict(config)
+    if fields.get("weights") is None:  # keys of detectors without weights stay what they were
+        fields.pop("weights", None)
+    h.update(json.dumps(fields, sort_keys=True, default=str).encode())
+    if config.weights and Path(config.weights).is_file():  # a retrained checkpoint at the same path is a new key
+        _hash_file(h, Path(config.weights))
     h.update(json.dumps(calibration.to_dict(), sort_keys=True).encode())
     return h.hexdigest()[:32]
 
@@ -106,16 +111,10 @@ def save_entry(root: Path, entry: LibraryEntry) -> Path:
         "detector": entry.detector,
         "format": LIBRARY_FORMAT,
     }
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{entry.key}.", suffix=".npz.tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            np.savez_compressed(
-                fh, meta=np.array(json.dumps(meta)), **{name: getattr(entry, name) for name in ENTRY_ARRAYS}
-            )
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_open(path, "wb") as fh:
+        np.savez_compressed(
+            fh, meta=np.array(json.dumps(meta)), **{name: getattr(entry, name) for name in ENTRY_ARRAYS}
+        )
     return path
 
 
@@ -143,7 +142,7 @@ def _perceive_entry(video_dir: Path, key: str, config: PipelineConfig, calibrati
     from .api import perceive_video
 
     video = load_video(video_dir)
-    streams = perceive_video(video, calibration, detector=config.detector)
+    streams = perceive_video(video, calibration, detector=config.detector, weights=config.weights)
     n = video.labels.n_frames
     gt_activity = np.stack([p.activity_codes(n) for p in video.labels.pickers], axis=1).astype(np.int8)
     return LibraryEntry(
@@ -178,11 +177,12 @@ def build_library(
     root: str | Path | None = None,
     progress: bool = True,
     perceive: Callable[[Path, str, PipelineConfig, Calibration], LibraryEntry] = _perceive_entry,
+    weights: str | None = None,
 ) -> BuildReport:
     """Perceive every video not cached yet and write the named manifest; returns what it reused and built."""
     base = cache_root(root)
     cal = calibration if isinstance(calibration, Calibration) else load_calibration(calibration)
-    config = PipelineConfig(detector=detector, attribute_form=cal.form)
+    config = PipelineConfig(detector=detector, attribute_form=cal.form, weights=weights)
     if not videos:
         raise UserInputError("no labelled videos to build a library from")
     entries, hits, built = [], 0, 0
@@ -213,10 +213,7 @@ def write_manifest(
         "calibration": calibration.to_dict(),
         "entries": [{"key": e.key, "video": e.video, "frames": e.n_frames, "pickers": e.n_pickers} for e in entries],
     }
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{name}.", suffix=".json.tmp")
-    with os.fdopen(fd, "w") as fh:
-        json.dump(body, fh, indent=2)
-    os.replace(tmp, path)
+    atomic_write_json(path, body)
     calibration.save(root / "library" / "calibrations" / f"{name}.json")
     return path
 

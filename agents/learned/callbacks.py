@@ -14,8 +14,9 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
 from envs.tray_dispatch import TrayDispatchEnv
+from harvestsim.atomic import atomic_write_text
 
-from ..evaluation import atomic_write_text, run_episode
+from ..evaluation import run_episode
 from .algorithms import CONFIG_FILE, MODEL_FILE, NORMALISER_FILE
 from .config import TrainConfig
 from .policy import LearnedDispatcher, ObsNormaliser

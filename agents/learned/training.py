@@ -26,9 +26,10 @@ from tqdm import tqdm
 from envs.features import FILL_FEATURES, FillFeaturesWrapper
 from envs.tray_dispatch import TrayDispatchEnv
 from envs.wrappers import wrap_action_mode
+from harvestsim.atomic import atomic_write_text
 from harvestsim.errors import UserInputError
 
-from ..evaluation import EvaluationSpec, atomic_write_text, evaluate
+from ..evaluation import EvaluationSpec, evaluate
 from .algorithms import CONFIG_FILE, MODEL_FILE, NORMALISER_FILE, algorithm
 from .config import TRAIN_SEED_BASE, TrainConfig
 

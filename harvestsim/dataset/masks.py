@@ -11,13 +11,12 @@ Arrays in the file (format 1):
 
 from __future__ import annotations
 
-import os
-import tempfile
 import zipfile
 from pathlib import Path
 
 import numpy as np
 
+from harvestsim.atomic import atomic_open
 from harvestsim.errors import DatasetError
 
 MASKS_FILE = "masks.npz"
@@ -75,21 +74,15 @@ class MaskEncoder:
         sizes = np.fromiter((len(c) for c in self._chunks), dtype=np.int64, count=len(self._chunks))
         offsets = np.concatenate(([0], np.cumsum(sizes))).astype(np.int64)
         bits = np.frombuffer(b"".join(self._chunks), dtype=np.uint8)
-        fd, tmp = tempfile.mkstemp(prefix=".masks-", suffix=".npz.tmp", dir=path.parent)
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                np.savez_compressed(
-                    fh,
-                    format=np.int64(MASKS_FORMAT),
-                    frame_size=np.array([self.height, self.width], dtype=np.int64),
-                    rects=rects,
-                    offsets=offsets,
-                    bits=bits,
-                )
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        with atomic_open(path, "wb") as fh:
+            np.savez_compressed(
+                fh,
+                format=np.int64(MASKS_FORMAT),
+                frame_size=np.array([self.height, self.width], dtype=np.int64),
+                rects=rects,
+                offsets=offsets,
+                bits=bits,
+            )
         return path
 
 

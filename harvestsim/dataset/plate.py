@@ -4,13 +4,12 @@ from it instead of guessing the empty scene from the clip itself."""
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import cv2
 import numpy as np
 
+from harvestsim.atomic import atomic_write_bytes
 from harvestsim.errors import DatasetError
 
 BACKGROUND_FILE = "background.png"
@@ -26,15 +25,7 @@ def write_background(directory: str | Path, image: np.ndarray) -> Path:
     ok, data = cv2.imencode(".png", image)
     if not ok:  # pragma: no cover - OpenCV always encodes uint8 BGR
         raise DatasetError(f"{directory / BACKGROUND_FILE}: OpenCV could not encode the background plate")
-    fd, tmp = tempfile.mkstemp(prefix=".background-", suffix=".png.tmp", dir=directory)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data.tobytes())
-        os.replace(tmp, directory / BACKGROUND_FILE)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return directory / BACKGROUND_FILE
+    return atomic_write_bytes(directory / BACKGROUND_FILE, data.tobytes())
 
 
 def read_background(path: str | Path, width: int, height: int) -> np.ndarray | None:

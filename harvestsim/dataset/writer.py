@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from harvestsim.atomic import atomic_write_text
 
 from .masks import MASKS_FILE, MaskEncoder
 from .plate import BACKGROUND_FILE, write_background
@@ -17,17 +17,8 @@ from .video_io import VideoFileWriter, codec_for
 
 
 def write_json_atomic(path: Path, obj: Any) -> Path:
-    """Write JSON via a temp file in the same directory and os.replace."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}-", suffix=".json.tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            json.dump(obj, fh, separators=(",", ":"))
-            fh.write("\n")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    """Compact JSON, written atomically."""
+    return atomic_write_text(path, json.dumps(obj, separators=(",", ":")) + "\n")
 
 
 def write_labels(directory: str | Path, labels: VideoLabels) -> Path:

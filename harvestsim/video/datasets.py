@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import csv
 import io
-import os
-import tempfile
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -16,6 +14,7 @@ import numpy as np
 from tqdm import tqdm
 
 from harvestsim.activity import Activity, ActivityClass, ActivitySegment, class_of_codes, segments_to_frames
+from harvestsim.atomic import atomic_write_text
 from harvestsim.dataset.writer import write_json_atomic
 from harvestsim.errors import ConfigError
 
@@ -68,11 +67,7 @@ def write_summary(out_dir: Path, rows: Sequence[VideoSummary]) -> tuple[Path, Pa
     writer.writeheader()
     for row in rows:
         writer.writerow(asdict(row))
-    fd, tmp = tempfile.mkstemp(prefix=".summary-", suffix=".csv.tmp", dir=out_dir)
-    with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
-        fh.write(buf.getvalue())
-    csv_path = out_dir / "summary.csv"
-    os.replace(tmp, csv_path)
+    csv_path = atomic_write_text(out_dir / "summary.csv", buf.getvalue())
     json_path = write_json_atomic(out_dir / "summary.json", [asdict(r) for r in rows])
     return csv_path, json_path
 

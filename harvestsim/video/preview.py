@@ -3,8 +3,6 @@ so a person can check a generated (or imported) dataset at a glance."""
 
 from __future__ import annotations
 
-import os
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -12,6 +10,7 @@ import cv2
 import numpy as np
 
 from harvestsim.activity import ACTIVITY_BY_CODE
+from harvestsim.atomic import atomic_write_bytes
 from harvestsim.dataset import LabelledVideo, load_video
 
 PICKER_COLOURS = [(0, 200, 255), (255, 80, 200), (80, 255, 80), (255, 200, 0), (0, 80, 255), (200, 200, 200)]
@@ -78,8 +77,4 @@ def contact_sheet(
     ok, data = cv2.imencode(".png", sheet)
     if not ok:
         raise RuntimeError("PNG encoding failed")
-    fd, tmp = tempfile.mkstemp(prefix=".preview-", suffix=".png.tmp", dir=out_png.parent)
-    with os.fdopen(fd, "wb") as fh:
-        fh.write(data.tobytes())
-    os.replace(tmp, out_png)
-    return out_png
+    return atomic_write_bytes(out_png, data.tobytes())
