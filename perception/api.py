@@ -39,11 +39,12 @@ def perceive_video(
     detector: str = "background",
     attribute_set: str = "proposed",
     progress: bool = False,
+    weights: str | None = None,
 ) -> PerceivedStreams:
     """Run ODM → tracking → MEM → thresholds → BFL over one labelled video and return its label streams."""
     vid = video if isinstance(video, LabelledVideo) else load_video(video)
     cal = calibration if isinstance(calibration, Calibration) else load_calibration(calibration)
-    res = run_pipeline(vid, PipelineConfig(detector=detector, attribute_form=cal.form),
+    res = run_pipeline(vid, PipelineConfig(detector=detector, attribute_form=cal.form, weights=weights),
                        ThresholdClassifier(cal, attribute_set), progress=progress)
     attrs = attributes_of(res.descriptors, cal.form).astype(np.float32)
     return PerceivedStreams(res.fps, cal.form, res.gt_class, attrs,

@@ -11,6 +11,7 @@ from pathlib import Path
 
 from harvestsim.dataset import load_video
 from harvestsim.errors import DatasetError
+from harvestsim.parallel import default_jobs, run_jobs
 from harvestsim.world import ScenarioConfig
 
 from .calibration import Calibration, load_calibration
@@ -79,29 +80,46 @@ def condensed_scenario() -> ScenarioConfig:
     )
 
 
-def session_videos(spec: DefaultLibrarySpec, root: Path, progress: bool) -> list[Path]:
-    """Generate (or reuse) the synthetic sessions: two pickers filmed from their row head, one video each."""
+def _render_session(out: Path, minutes: float, seed: int) -> Path:
+    """Simulate and film one condensed session (a job for ``run_jobs``: depends only on its arguments)."""
     from harvestsim.video.datasets import generate_library_dataset
     from harvestsim.world import simulate_activity_timelines
 
-    videos = []
+    timelines = simulate_activity_timelines(condensed_scenario(), minutes * 60.0, seed)
+    generate_library_dataset(out, minutes=minutes, seed=seed, timelines=timelines, progress=False)
+    return out / "session_00"
+
+
+def session_videos(spec: DefaultLibrarySpec, root: Path, progress: bool, jobs: int = 1) -> list[Path]:
+    """Generate (or reuse) the synthetic sessions: two pickers filmed from their row head, one video each."""
+    videos, todo = [], []
     for k in range(spec.sessions):
         seed = spec.seed + k
         out = root / "videos" / f"sessions-{spec.tag}" / f"seed_{seed}"
-        video = out / "session_00"
-        if not _video_ok(video):
-            timelines = simulate_activity_timelines(condensed_scenario(), spec.minutes * 60.0, seed)
-            generate_library_dataset(out, minutes=spec.minutes, seed=seed, timelines=timelines, progress=progress)
-        videos.append(video)
+        if not _video_ok(out / "session_00"):
+            todo.append((out, spec.minutes, seed))
+        videos.append(out / "session_00")
+    run_jobs(_render_session, todo, jobs=jobs, desc="library sessions", progress=progress, unit="video")
     return videos
 
 
 def ensure_default_library(
-    spec: DefaultLibrarySpec | None = None, root: str | Path | None = None, progress: bool = True, name: str = "default"
+    spec: DefaultLibrarySpec | None = None,
+    root: str | Path | None = None,
+    progress: bool = True,
+    name: str = "default",
+    jobs: int | None = None,
 ) -> BuildReport:
-    """Build (or reuse) the default library and its calibration; fast when everything is cached."""
+    """Build (or reuse) the default library and its calibration; fast when everything is cached.
+
+    ``jobs`` worker processes render and perceive the sessions (default: the available cores, at most 4);
+    every video is seeded on its own, so the library is the same whatever ``jobs`` is.
+    """
     spec = spec or DefaultLibrarySpec()
+    jobs = default_jobs() if jobs is None else jobs
     base = cache_root(root)
     calibration = default_calibration(spec, base, progress)
-    videos = session_videos(spec, base, progress)
-    return build_library(videos, calibration, detector=spec.detector, name=name, root=base, progress=progress)
+    videos = session_videos(spec, base, progress, jobs=jobs)
+    return build_library(
+        videos, calibration, detector=spec.detector, name=name, root=base, progress=progress, jobs=jobs
+    )

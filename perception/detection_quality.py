@@ -51,7 +51,7 @@ def detection_quality(video, config: PipelineConfig | None = None, frames: list[
     cfg = config or PipelineConfig()
     frames = frames if frames is not None else list(video.frames())
     t0 = time.perf_counter()
-    detector = make_detector(cfg.detector, video=video, background=cfg.background)
+    detector = make_detector(cfg.detector, video=video, background=cfg.background, weights=cfg.weights)
     prime_detector(detector, video, frames)
     seconds = time.perf_counter() - t0
     visible = found = detections = matched = 0

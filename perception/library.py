@@ -27,6 +27,7 @@ from harvestsim.activity import ACTIVITY_CODES, Activity
 from harvestsim.atomic import atomic_open, atomic_write_json
 from harvestsim.dataset import BACKGROUND_FILE, LABELS_FILE, MASKS_FILE, load_video
 from harvestsim.errors import UserInputError
+from harvestsim.parallel import run_jobs
 
 from .calibration import Calibration, load_calibration
 from .pipeline import PipelineConfig
@@ -158,6 +159,11 @@ def _perceive_entry(video_dir: Path, key: str, config: PipelineConfig, calibrati
     )
 
 
+def _perceive_and_save(video_dir: Path, key: str, config: PipelineConfig, calibration: Calibration, root: Path) -> str:
+    save_entry(root, _perceive_entry(video_dir, key, config, calibration))
+    return key
+
+
 @dataclass(frozen=True)
 class BuildReport:
     """What a build did: entries reused from the cache and entries computed now."""
@@ -178,24 +184,37 @@ def build_library(
     progress: bool = True,
     perceive: Callable[[Path, str, PipelineConfig, Calibration], LibraryEntry] = _perceive_entry,
     weights: str | None = None,
+    jobs: int = 1,
 ) -> BuildReport:
-    """Perceive every video not cached yet and write the named manifest; returns what it reused and built."""
+    """Perceive every video not cached yet (over ``jobs`` processes) and write the named manifest."""
     base = cache_root(root)
     cal = calibration if isinstance(calibration, Calibration) else load_calibration(calibration)
     config = PipelineConfig(detector=detector, attribute_form=cal.form, weights=weights)
     if not videos:
         raise UserInputError("no labelled videos to build a library from")
-    entries, hits, built = [], 0, 0
-    for video_dir in tqdm(list(videos), desc=f"library {name}", unit="video", disable=not progress):
-        key = entry_key(Path(video_dir), config, cal)
-        entry = load_entry(base, key)
-        if entry is None:
-            entry = perceive(Path(video_dir), key, config, cal)
+    keys = [entry_key(Path(v), config, cal) for v in videos]
+    cached = {k: load_entry(base, k) for k in keys}
+    todo = [(Path(v), k) for v, k in zip(videos, keys, strict=True) if cached[k] is None]
+    if jobs > 1 and perceive is _perceive_entry:  # worker processes save their entries themselves
+        run_jobs(
+            _perceive_and_save,
+            [(v, k, config, cal, base) for v, k in todo],
+            jobs=jobs,
+            desc=f"library {name}",
+            progress=progress,
+            unit="video",
+        )
+        for _, k in todo:
+            cached[k] = load_entry(base, k)
+    else:
+        for video_dir, key in tqdm(todo, desc=f"library {name}", unit="video", disable=not progress):
+            entry = perceive(video_dir, key, config, cal)
             save_entry(base, entry)
-            built += 1
-        else:
-            hits += 1
-        entries.append(entry)
+            cached[key] = entry
+    entries = [cached[k] for k in keys]
+    if any(e is None for e in entries):  # pragma: no cover - a worker's entry vanished between save and load
+        raise UserInputError(f"library {name!r}: an entry could not be read back from {base}; build again")
+    hits, built = len(keys) - len(todo), len(todo)
     manifest = write_manifest(base, name, entries, config, cal)
     return BuildReport(name, tuple(entries), hits, built, manifest)
 

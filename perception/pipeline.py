@@ -35,6 +35,7 @@ class PipelineConfig:
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
     background: BackgroundConfig = field(default_factory=BackgroundConfig)
     gt_min_iou: float = 0.3
+    weights: str | None = None  # maskrcnn: checkpoint path or "coco" (library keys also hash the file's content)
 
     def __post_init__(self) -> None:
         check_form(self.attribute_form)
@@ -127,7 +128,7 @@ def run_pipeline(
     cfg = config or PipelineConfig()
     lab = video.labels
     n, n_pickers = lab.n_frames, len(lab.pickers)
-    detector = make_detector(cfg.detector, video=video, background=cfg.background)
+    detector = make_detector(cfg.detector, video=video, background=cfg.background, weights=cfg.weights)
     prime_detector(detector, video, frames)
     tracker = IouTracker(cfg.tracker)
     flow = FlowEstimator(cfg.flow)

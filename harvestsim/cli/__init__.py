@@ -14,6 +14,7 @@ from harvestsim.errors import UserInputError
 
 from . import benchmark as _benchmark
 from . import calibrate as _calibrate
+from . import detector as _detector
 from . import evaluate as _evaluate
 from . import generate as _generate
 from . import import_cvat as _import_cvat
@@ -35,6 +36,7 @@ _COMMANDS = [
     _generate,
     _import_cvat,
     _train,
+    _detector,
 ]
 
 

@@ -12,6 +12,8 @@ def register(sub) -> None:
     p.add_argument("dataset_dir", type=Path, help="folder holding labelled-video directories")
     p.add_argument("--out", type=Path, required=True, help="calibration JSON to write")
     p.add_argument("--detector", default="background", help="ODM backend: background (default), oracle, maskrcnn")
+    p.add_argument("--weights", default=None,
+                   help="maskrcnn weights: checkpoint from `harvestsim detector train`, or coco (torch hub cache only)")
     p.add_argument("--attributes", default="normalised", choices=["normalised", "paper"],
                    help="attribute form (default normalised: per second, per MOR height, 5/95th percentiles)")
     p.add_argument("--rule", default="auto", choices=["auto", "midpoint", "antimode"],
@@ -28,7 +30,7 @@ def run(args: argparse.Namespace) -> int:
     from perception.pipeline import PipelineConfig
     from perception.report import table_i, table_ii
 
-    config = PipelineConfig(detector=args.detector, attribute_form=args.attributes)
+    config = PipelineConfig(detector=args.detector, attribute_form=args.attributes, weights=args.weights)
     results = perceive_directory(args.dataset_dir, config, not args.no_progress)
     rule = args.rule
     if rule == "auto":

@@ -18,7 +18,8 @@ def add_library_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="cache directory (default $HARVESTSIM_CACHE_DIR, else $XDG_CACHE_HOME/harvestsim)",
     )
-    parser.add_argument("--detector", default="background", help="detector for the default library: background, oracle")
+    parser.add_argument("--detector", default="background",
+                        help="detector: background, oracle, maskrcnn (maskrcnn needs --videos and --weights)")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -42,6 +43,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="calibration JSON from `harvestsim calibrate` (default: the paper-preset calibration)",
     )
     add_library_arguments(build)
+    build.add_argument("--weights", default=None,
+                       help="maskrcnn weights: a checkpoint from `harvestsim detector train`, or coco (cached only)")
+    build.add_argument("--jobs", type=int, default=None, help="worker processes (default: cores, at most 4)")
     build.add_argument("--no-progress", action="store_true")
     build.set_defaults(handler=run_build)
     info = lib_sub.add_parser("info", help="list the cached libraries", description="List cached clip libraries.")
@@ -51,6 +55,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run_build(args: argparse.Namespace) -> int:
     from harvestsim.dataset import find_videos
+    from harvestsim.parallel import default_jobs
     from perception.default_library import DefaultLibrarySpec, default_calibration, ensure_default_library
     from perception.detectors import DETECTOR_NAMES
     from perception.library import build_library, cache_root
@@ -58,11 +63,18 @@ def run_build(args: argparse.Namespace) -> int:
     if args.detector not in DETECTOR_NAMES:
         raise UserInputError(f"unknown --detector {args.detector!r} (allowed: {', '.join(DETECTOR_NAMES)})")
     progress = not args.no_progress
+    if args.jobs is not None and args.jobs < 1:
+        raise UserInputError(f"--jobs must be >= 1 (got {args.jobs})")
+    if args.detector == "maskrcnn" and (args.videos is None or args.calibration is None):
+        raise UserInputError("--detector maskrcnn needs --videos and --calibration (from `harvestsim calibrate "
+                             "--detector maskrcnn --weights ...`); the default library uses background/oracle")
+    if args.weights is not None and args.detector != "maskrcnn":
+        raise UserInputError(f"--weights applies to --detector maskrcnn, not {args.detector!r}")
     if args.videos is None:
         if args.calibration is not None:
             raise UserInputError("--calibration applies to --videos; the default library brings its own")
         report = ensure_default_library(
-            DefaultLibrarySpec(detector=args.detector), args.cache_dir, progress, name=args.library
+            DefaultLibrarySpec(detector=args.detector), args.cache_dir, progress, name=args.library, jobs=args.jobs
         )
     else:
         if not args.videos.is_dir():
@@ -77,7 +89,8 @@ def run_build(args: argparse.Namespace) -> int:
             )
             print("note: no --calibration given; using the synthetic paper-preset calibration")
         report = build_library(
-            videos, calibration, detector=args.detector, name=args.library, root=args.cache_dir, progress=progress
+            videos, calibration, detector=args.detector, name=args.library, root=args.cache_dir, progress=progress,
+            weights=args.weights, jobs=default_jobs() if args.jobs is None else args.jobs,
         )
     frames = sum(e.n_frames for e in report.entries)
     print(

@@ -12,6 +12,8 @@ def register(sub) -> None:
                        description=__doc__)
     p.add_argument("video_dir", type=Path, help="a labelled-video directory (or a folder of them)")
     p.add_argument("--detector", default="background", help="ODM backend: background (default), oracle, maskrcnn")
+    p.add_argument("--weights", default=None,
+                   help="maskrcnn weights: checkpoint from `harvestsim detector train`, or coco (torch hub cache only)")
     p.add_argument("--calibration", type=Path, default=None,
                    help="calibration JSON from `harvestsim calibrate`; without it only features are written")
     p.add_argument("--attribute-set", default="proposed", choices=["proposed", "i", "ii", "iii"],
@@ -34,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
 
     cal = load_calibration(args.calibration, expected_form=args.attributes) if args.calibration else None
     form = cal.form if cal is not None else (args.attributes or DEFAULT_FORM)
-    config = PipelineConfig(detector=args.detector, attribute_form=form)
+    config = PipelineConfig(detector=args.detector, attribute_form=form, weights=args.weights)
     dirs = find_videos(args.video_dir)
     if not dirs:
         raise DatasetError(f"{args.video_dir}: no labelled video (labels.json) found")

@@ -16,6 +16,8 @@ def register(sub) -> None:
     p.add_argument("--detector", default="background",
                    help="ODM backend: background (default, the paper's fixed camera), oracle (isolates the later "
                         "stages), maskrcnn")
+    p.add_argument("--weights", default=None,
+                   help="maskrcnn weights: checkpoint from `harvestsim detector train`, or coco (torch hub cache only)")
     p.add_argument("--attributes", default="normalised", choices=["normalised", "paper"],
                    help="attribute form (paper = raw px/frame min/max, to compare with its numbers)")
     p.add_argument("--flow", default="farneback", choices=["farneback", "dis"], help="optical flow method")
@@ -31,7 +33,7 @@ def run(args: argparse.Namespace) -> int:
     from perception.report import table_iii
 
     config = PipelineConfig(detector=args.detector, attribute_form=args.attributes,
-                            flow=FlowConfig(method=args.flow))
+                            flow=FlowConfig(method=args.flow), weights=args.weights)
     res = reproduce_paper(args.out, args.data, config, args.seed, not args.no_progress)
     print(f"Table III — mixed set, FL (positive class = picking), threshold rule {res.calibration.threshold_rule}")
     print(table_iii(res.scores))

@@ -11,8 +11,10 @@ from .oracle import OracleDetector
 DETECTOR_NAMES: tuple[str, ...] = ("background", "oracle", "maskrcnn")
 
 
-def make_detector(name: str, video=None, background: BackgroundConfig | None = None) -> Detector:
-    """Build the detector called ``name``; ``video`` is needed by ``oracle`` (its masks) and for priming."""
+def make_detector(name: str, video=None, background: BackgroundConfig | None = None,
+                  weights: str | None = None) -> Detector:
+    """Build the detector called ``name``; ``video`` is needed by ``oracle`` (its masks) and for priming;
+    ``weights`` by ``maskrcnn`` (a checkpoint path or ``coco``)."""
     if name == "background":
         return BackgroundDetector(background)
     if name == "oracle":
@@ -20,7 +22,9 @@ def make_detector(name: str, video=None, background: BackgroundConfig | None = N
             raise UserInputError("the oracle detector needs a labelled video")
         return OracleDetector(video)
     if name == "maskrcnn":
-        raise UserInputError("detector 'maskrcnn' is not built yet (issue 7); use 'background' or 'oracle'")
+        from perception.maskrcnn.detector import load_detector  # torch only when asked for
+
+        return load_detector(weights)
     raise ConfigError(f"unknown detector {name!r} (allowed: {', '.join(DETECTOR_NAMES)})")
 
 

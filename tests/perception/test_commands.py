@@ -50,7 +50,7 @@ def test_perceive_mismatched_calibration_is_one_line_error(toy_dataset: Path, tm
     assert rc == 2 and "calibrated for attributes 'normalised'" in err and "Traceback" not in err
     assert main(["perceive", str(tmp_path / "nothing"), "--out", str(tmp_path / "o")]) == 2
     assert main(["perceive", str(toy_dataset / "v0"), "--detector", "maskrcnn", "--out", str(tmp_path / "o")]) == 2
-    assert "not built yet" in capsys.readouterr().err
+    assert "needs --weights" in capsys.readouterr().err
 
 
 def test_reproduce_paper_report_on_tiny_dataset(tmp_path: Path, make_toy_video) -> None:

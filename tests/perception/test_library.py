@@ -74,6 +74,15 @@ def test_key_changes_with_config_and_content(tiny_library, tmp_path: Path) -> No
     assert a != entry_key(videos[0], PipelineConfig(detector="oracle"), calibration.with_rule("antimode"))
 
 
+def test_key_hashes_the_weights_file_content(tiny_library, tmp_path: Path) -> None:
+    _, _, videos, calibration = tiny_library
+    weights = tmp_path / "ckpt.pt"
+    weights.write_bytes(b"first training run")
+    first = entry_key(videos[0], PipelineConfig(detector="maskrcnn", weights=str(weights)), calibration)
+    weights.write_bytes(b"retrained into the same path")
+    assert first != entry_key(videos[0], PipelineConfig(detector="maskrcnn", weights=str(weights)), calibration)
+
+
 def test_info_and_cache_location(tiny_library, monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     root, name, *_ = tiny_library
     rows = {r["library"]: r for r in library_info(root)}
@@ -84,3 +93,14 @@ def test_info_and_cache_location(tiny_library, monkeypatch: pytest.MonkeyPatch, 
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
     assert cache_root() == tmp_path / "xdg" / "harvestsim"
     assert cache_root(tmp_path / "flag") == tmp_path / "flag"
+
+
+def test_parallel_build_gives_the_same_entries(tiny_library, tmp_path: Path) -> None:
+    root0, name, videos, calibration = tiny_library
+    serial = load_library(name, root0)
+    report = build_library(videos, calibration, detector="oracle", name="p", root=tmp_path / "c", progress=False,
+                           jobs=2)
+    assert report.built == 2
+    for a, b in zip(serial, report.entries, strict=True):
+        assert a.key == b.key and np.array_equal(a.fl, b.fl) and np.array_equal(a.attributes, b.attributes,
+                                                                                  equal_nan=True)

@@ -46,8 +46,8 @@ def test_oracle_is_exact_on_masks(toy_video) -> None:
     assert len(d) == 2 and np.array_equal(d.boxes, np.stack([p.boxes[0] for p in video.labels.pickers]))
 
 
-def test_maskrcnn_not_built_and_unknown_detector() -> None:
-    with pytest.raises(UserInputError, match="not built yet"):
+def test_maskrcnn_without_weights_and_unknown_detector() -> None:
+    with pytest.raises(UserInputError, match="needs --weights"):
         make_detector("maskrcnn")
     with pytest.raises(UserInputError, match="allowed"):
         make_detector("yolo")

@@ -1,0 +1,75 @@
+"""`harvestsim detector train|evaluate`: train the Mask R-CNN ODM on labelled synthetic videos (ground-truth
+masks) and score it on held-out videos (mask IoU, AP@0.5 of boxes and masks, box recall / precision)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def register(sub) -> None:
+    p = sub.add_parser("detector", help="train or evaluate the Mask R-CNN detector", description=__doc__)
+    actions = p.add_subparsers(dest="detector_command", required=True, metavar="ACTION")
+    t = actions.add_parser("train", help="train Mask R-CNN from a dataset's masks",
+                           description="Train a person Mask R-CNN (seeded, resumable; checkpoint + loss PNG).")
+    t.add_argument("dataset_dir", type=Path, help="labelled videos with masks (`generate --preset paper`)")
+    t.add_argument("--out", type=Path, required=True, help="checkpoint to write (e.g. runs/maskrcnn/ckpt.pt)")
+    t.add_argument("--recipe", default="cpu", choices=["cpu", "gpu", "tiny"],
+                   help="cpu (default: mobilenet_v3 at 320x240, 400 steps), gpu (resnet50 native size, 3000 steps)")
+    t.add_argument("--backbone", default=None, choices=["mobilenet_v3", "resnet50"], help="override the recipe's")
+    t.add_argument("--steps", type=int, default=None, help="optimiser steps (override the recipe's)")
+    t.add_argument("--lr", type=float, default=None, help="AdamW learning rate (override the recipe's)")
+    t.add_argument("--weights", default=None, help="start from: coco (resnet50, cached only) or a checkpoint")
+    t.add_argument("--resume", action="store_true", help="continue the run saved in --out")
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's)")
+    t.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    t.set_defaults(handler=run_train)
+    e = actions.add_parser("evaluate", help="mask IoU / AP@0.5 / recall on held-out videos",
+                           description="Score a checkpoint on the videos it held out (or all with --all).")
+    e.add_argument("dataset_dir", type=Path, help="folder of labelled videos with masks")
+    e.add_argument("--weights", required=True, help="checkpoint from `harvestsim detector train`, or coco")
+    e.add_argument("--all", action="store_true", help="score every video, not only the checkpoint's held-out ones")
+    e.add_argument("--out", type=Path, default=None, help="JSON file for the scores")
+    e.add_argument("--threads", type=int, default=None, help="torch CPU threads")
+    e.add_argument("--no-progress", action="store_true")
+    e.set_defaults(handler=run_evaluate)
+
+
+def run_train(args: argparse.Namespace) -> int:
+    import torch
+
+    from perception.maskrcnn import MaskRcnnConfig, TrainConfig
+    from perception.maskrcnn.training import train
+
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    over = {k: v for k, v in (("steps", args.steps), ("lr", args.lr)) if v is not None}
+    recipe = TrainConfig.preset(args.recipe, seed=args.seed, **over)
+    model_over = {"backbone": args.backbone} if args.backbone else {}
+    if args.backbone == "resnet50" and args.recipe != "gpu":
+        model_over["box_head_dim"] = 1024 if args.weights == "coco" else 256
+    config = MaskRcnnConfig.preset(TrainConfig.MODEL_PRESETS[args.recipe], **model_over)
+    if args.resume:  # the stored model and recipe continue; only --steps may move the end
+        config, recipe = None, TrainConfig(steps=args.steps) if args.steps else None
+    res = train(args.dataset_dir, args.out, config, recipe, args.weights, args.resume, not args.no_progress)
+    print(f"trained {res.steps} steps in {res.seconds:.0f} s (this run); loss {res.final_loss:.3f}, "
+          f"validation mask IoU {res.val_mask_iou:.3f} on {len(res.val_videos)} held-out video(s)")
+    print(f"checkpoint: {res.checkpoint} ({res.checkpoint.stat().st_size / 1e6:.1f} MB); loss curve: {res.loss_png}")
+    return 0
+
+
+def run_evaluate(args: argparse.Namespace) -> int:
+    import torch
+
+    from perception.maskrcnn.report import evaluate_checkpoint
+
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    res = evaluate_checkpoint(args.dataset_dir, args.weights, args.all, args.out, not args.no_progress)
+    print(f"{res['videos']} video(s) ({res['split']}), {res['frames']} frames, {res['gt_pickers']} labelled pickers")
+    print(f"mask IoU {res['mask_iou']:.3f}  box AP@0.5 {res['box_ap50']:.3f}  mask AP@0.5 {res['mask_ap50']:.3f}  "
+          f"box recall {res['recall']:.3f}  precision {res['precision']:.3f}  ({res['fps']:.1f} frames/s)")
+    if args.out:
+        print(f"scores: {args.out}")
+    return 0

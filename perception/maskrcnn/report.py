@@ -1,0 +1,48 @@
+"""``detector evaluate``: a checkpoint's mask quality on its held-out videos plus the pipeline's box recall."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from harvestsim.dataset import find_videos, load_video
+from harvestsim.dataset.writer import write_json_atomic
+from harvestsim.errors import DatasetError
+
+from .detector import COCO, load_detector
+from .evaluate import evaluate_masks
+from .model import read_checkpoint
+
+
+def held_out_videos(dataset_dir: Path, weights: str, use_all: bool) -> tuple[list[Path], str]:
+    """The checkpoint's validation videos found under ``dataset_dir`` (else every video there)."""
+    dirs = find_videos(dataset_dir)
+    if not dirs:
+        raise DatasetError(f"{dataset_dir}: no labelled videos (directories with labels.json) found")
+    if use_all or weights == COCO:
+        return dirs, "all videos"
+    val = {Path(v).resolve() for v in read_checkpoint(weights).get("val_videos", [])}
+    held = [d for d in dirs if d.resolve() in val]
+    return (held, "held out in training") if held else (dirs, "all videos (none of the held-out ones found)")
+
+
+def evaluate_checkpoint(dataset_dir: Path, weights: str, use_all: bool = False, out: Path | None = None,
+                        progress: bool = True) -> dict:
+    """Mask IoU, AP@0.5 (boxes, masks), recall / precision (IoU 0.3, as the pipeline matches) on held-out videos."""
+    from perception.detection_quality import detection_quality
+    from perception.pipeline import PipelineConfig
+
+    dirs, split = held_out_videos(Path(dataset_dir), weights, use_all)
+    dirs = [d for d in dirs if load_video(d, verify_frames=False).has_masks]
+    if not dirs:
+        raise DatasetError(f"{dataset_dir}: no video with masks to evaluate on")
+    quality = evaluate_masks(load_detector(weights), dirs, progress)
+    cfg = PipelineConfig(detector="maskrcnn", weights=weights)
+    boxes = None
+    for d in dirs:
+        q = detection_quality(load_video(d), cfg)
+        boxes = q if boxes is None else boxes + q
+    res = {**quality.as_dict(), "recall": boxes.recall, "precision": boxes.precision, "videos": len(dirs),
+           "split": split, "weights": str(weights), "video_dirs": [str(d) for d in dirs]}
+    if out is not None:
+        write_json_atomic(Path(out), res)
+    return res
