@@ -13,14 +13,10 @@ import numpy as np
 
 
 def _save(fig: Any, path: Path) -> Path:
-    import io
+    from harvestsim.atomic import atomic_save_figure
 
-    from harvestsim.atomic import atomic_write_bytes
-
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    atomic_save_figure(fig, path, dpi=110, bbox_inches="tight")
     plt.close(fig)
-    atomic_write_bytes(path, buf.getvalue())
     return path
 
 

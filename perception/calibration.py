@@ -9,8 +9,6 @@ orientation. Thresholds always come from the k=2 centres, whatever k has the bes
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -19,6 +17,7 @@ from KDEpy import FFTKDE
 from sklearn.cluster import KMeans
 from sklearn.metrics import silhouette_score
 
+from harvestsim.atomic import atomic_write_json
 from harvestsim.errors import ConfigError, UserInputError
 
 from .attributes import ATTRIBUTE_FORMS, ATTRIBUTE_ROLES, check_form
@@ -198,13 +197,7 @@ class Calibration:
 
     def save(self, path: str | Path) -> Path:
         """Write the calibration JSON atomically."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-        with os.fdopen(fd, "w") as f:
-            json.dump(self.to_dict(), f, indent=2)
-        os.replace(tmp, path)
-        return path
+        return atomic_write_json(path, self.to_dict())
 
 
 def fit_calibration(

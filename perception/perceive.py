@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import csv
 import json
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from harvestsim.atomic import atomic_open
 from harvestsim.dataset import LabelledVideo
 
 from .annotate import VideoAnnotator
@@ -33,9 +32,7 @@ class PerceiveOutputs:
 
 def write_features_csv(result: VideoPerception, labels_gt: np.ndarray, path: Path) -> Path:
     """One row per track per frame: ids, box, descriptors, FL, BFL, the BFL action and the ground truth."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".features-", suffix=".csv")
-    with os.fdopen(fd, "w", newline="") as f:
+    with atomic_open(path, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["frame", "track_id", "picker", "gt_class", "x0", "y0", "x1", "y1", *DESCRIPTOR_NAMES,
                     "fl", "bfl", "action"])
@@ -44,7 +41,6 @@ def write_features_csv(result: VideoPerception, labels_gt: np.ndarray, path: Pat
             desc = ["" if not np.isfinite(v) else f"{v:.6g}" for v in r.descriptors]
             w.writerow([r.frame, r.track_id, r.picker, gt, *(f"{v:.1f}" for v in r.box), *desc, r.fl, r.bfl,
                         BFL_ACTIONS.get(r.bfl, "")])
-    os.replace(tmp, path)
     return path
 
 

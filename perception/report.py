@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import matplotlib
@@ -11,6 +9,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+
+from harvestsim.atomic import atomic_save_figure, atomic_write_text
 
 from .attributes import ATTRIBUTE_ROLES, ROLE_UNITS
 from .calibration import K_VALUES, Calibration
@@ -71,12 +71,8 @@ def table_iii(scores: dict[str, Score]) -> str:
 
 
 def _save(fig, path: Path) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".fig-", suffix=".png")
-    os.close(fd)
-    fig.savefig(tmp, dpi=110)
+    atomic_save_figure(fig, path, dpi=110)
     plt.close(fig)
-    os.replace(tmp, path)
     return path
 
 
@@ -125,12 +121,7 @@ def figure_timelines(results: list[VideoPerception], path: Path, max_videos: int
 
 
 def write_markdown(path: Path, sections: list[str]) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".report-", suffix=".md")
-    with os.fdopen(fd, "w") as f:
-        f.write("\n\n".join(sections) + "\n")
-    os.replace(tmp, path)
-    return path
+    return atomic_write_text(path, "\n\n".join(sections) + "\n")
 
 
 __all__ = ["ATTRIBUTE_ROLES", "figure_kde", "figure_timelines", "table_i", "table_ii", "table_iii",

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from harvestsim.atomic import atomic_save_figure
 
 
 def plot_learning_curve(history: dict[str, Any], path: Path, title: str) -> Path:
@@ -39,9 +40,6 @@ def plot_learning_curve(history: dict[str, Any], path: Path, title: str) -> Path
     ax_l.legend()
     fig.suptitle(title)
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=100)
+    atomic_save_figure(fig, path, dpi=100)
     plt.close(fig)
-    os.replace(tmp, path)
     return path

@@ -4,7 +4,6 @@ checkpoints. Nothing here downloads: COCO weights are used only when already in 
 from __future__ import annotations
 
 import os
-import tempfile
 from dataclasses import asdict
 from pathlib import Path
 
@@ -18,6 +17,7 @@ from torchvision.models.detection.mask_rcnn import MaskRCNNPredictor
 from torchvision.models.detection.rpn import AnchorGenerator
 from torchvision.ops import FrozenBatchNorm2d
 
+from harvestsim.atomic import atomic_open
 from harvestsim.errors import ConfigError, UserInputError
 
 from .config import ARCHITECTURE_FIELDS, MaskRcnnConfig
@@ -128,14 +128,8 @@ def save_checkpoint(path: Path, model: MaskRCNN, config: MaskRcnnConfig, extra: 
     path.parent.mkdir(parents=True, exist_ok=True)
     body = {"format": CHECKPOINT_FORMAT, "config": asdict(config), "num_classes": _num_classes(model),
             "frozen_bn": is_frozen_bn(model), "model": model.state_dict(), **(extra or {})}
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        torch.save(body, tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_open(path, "wb") as fh:
+        torch.save(body, fh)
     return path
 
 

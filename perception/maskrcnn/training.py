@@ -12,6 +12,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from harvestsim.atomic import atomic_save_figure
 from harvestsim.errors import UserInputError
 
 from .config import MaskRcnnConfig, TrainConfig
@@ -113,14 +114,8 @@ def _save_loss_png(path: Path, history: list[float], val: list[tuple[int, float]
         ax2.legend(loc="upper right")
     ax.legend(loc="upper left")
     fig.tight_layout()
-    import os
-    import tempfile
-
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".png")
-    os.close(fd)
-    fig.savefig(tmp, dpi=100)
+    atomic_save_figure(fig, path, dpi=100)
     plt.close(fig)
-    os.replace(tmp, path)
     return path
 
 
