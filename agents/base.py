@@ -41,10 +41,10 @@ class Dispatcher(ABC):
         obs = np.asarray(observation)
         batched = obs.ndim == 2
         rows = obs if batched else obs[None, :]
-        starts = np.zeros(len(rows), dtype=bool) if episode_start is None else np.asarray(episode_start, bool)
+        starts = episode_starts(episode_start, len(rows))
         actions = np.zeros((len(rows), self.n_robots), dtype=np.int64)
         for k, row in enumerate(rows):
-            if starts.reshape(-1)[k] if starts.size == len(rows) else False:
+            if starts[k]:
                 self._memory.pop(k, None)
             memory = self._memory.setdefault(k, self.new_memory())
             actions[k] = self.act(self.layout.decode(row), memory)
@@ -62,15 +62,21 @@ class Dispatcher(ABC):
         """One action per robot (0 = keep plan / go home, i = serve picker i - 1)."""
 
 
+def episode_starts(episode_start: np.ndarray | None, n_rows: int) -> np.ndarray:
+    """SB3's ``episode_start`` as one bool per batch row (all False when absent or of another length)."""
+    if episode_start is None:
+        return np.zeros(n_rows, dtype=bool)
+    starts = np.asarray(episode_start, dtype=bool).reshape(-1)
+    return starts if starts.size == n_rows else np.zeros(n_rows, dtype=bool)
+
+
 def free_robots(obs: DecodedObservation) -> np.ndarray:
     """Robots that can take a new picker now: idle or heading home, with room for a tray."""
     state = obs.robot_state
     return ((state == RobotState.IDLE) | (state == RobotState.TO_STATION)) & (obs.robot("load") < 1.0 - 1e-6)
 
 
-def assign_fcfs(
-    queue: list[int], obs: DecodedObservation, layout: ObservationLayout, choose: Any
-) -> np.ndarray:
+def assign_fcfs(queue: list[int], obs: DecodedObservation, layout: ObservationLayout, choose: Any) -> np.ndarray:
     """Serve queued pickers first-come-first-served, each with the free robot ``choose`` picks."""
     action = np.zeros(layout.n_robots, dtype=np.int64)
     free = free_robots(obs)

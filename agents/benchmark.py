@@ -43,6 +43,20 @@ LADDER_AGENTS = ("bfl:nearest", "predictive")
 
 
 @dataclass(frozen=True)
+class Condition:
+    """One row of the benchmark: an agent under one observation source."""
+
+    agent: str
+    label: str  # how the table names the source, e.g. "confusion@replay" or "confusion 0.8"
+    obs: str
+    obs_kwargs: tuple[tuple[str, Any], ...] = ()
+    ladder: bool = False
+
+    def key(self, seed: int) -> str:
+        return json.dumps([self.agent, self.label, self.obs, list(self.obs_kwargs), seed])
+
+
+@dataclass(frozen=True)
 class BenchmarkSpec:
     name: str = "benchmark"
     scenario: str = "polytunnel"
@@ -56,19 +70,18 @@ class BenchmarkSpec:
     cache_dir: str | None = None  # clip-library cache (None: the usual cache location)
     ladder: tuple[float, ...] = (0.5, 0.6, 0.7, 0.8, 0.9)  # confusion sensitivity = specificity levels
 
-
-@dataclass(frozen=True)
-class Condition:
-    """One row of the benchmark: an agent under one observation source."""
-
-    agent: str
-    label: str  # how the table names the source, e.g. "confusion@replay" or "confusion 0.8"
-    obs: str
-    obs_kwargs: tuple[tuple[str, Any], ...] = ()
-    ladder: bool = False
-
-    def key(self, seed: int) -> str:
-        return json.dumps([self.agent, self.label, self.obs, list(self.obs_kwargs), seed])
+    def evaluation_spec(self, cond: Condition, obs: str) -> EvaluationSpec:
+        """The harness spec of one condition (``obs``: the source to run, or the label the table shows)."""
+        return EvaluationSpec(
+            agent=cond.agent,
+            scenario=self.scenario,
+            obs=obs,
+            obs_kwargs=dict(cond.obs_kwargs),
+            episodes=self.seeds,
+            seed=self.seed,
+            episode_s=self.episode_s,
+            decision_interval_s=self.decision_interval_s,
+        )
 
 
 def perception_rates(library: str, root: str | None = None) -> dict[str, float]:
@@ -140,15 +153,7 @@ def run_benchmark(
         for cond, seed in tqdm(todo, desc="benchmark", unit="ep", disable=not progress):
             env_key = (cond.agent, cond.obs, cond.obs_kwargs)
             if env_key not in envs:
-                ev = EvaluationSpec(
-                    agent=cond.agent,
-                    scenario=spec.scenario,
-                    obs=cond.obs,
-                    obs_kwargs=dict(cond.obs_kwargs),
-                    episode_s=spec.episode_s,
-                    decision_interval_s=spec.decision_interval_s,
-                )
-                env = make_env(ev)
+                env = make_env(spec.evaluation_spec(cond, cond.obs))
                 envs = {env_key: (env, make_agent(cond.agent, env, seed=spec.seed))}  # keep one env alive
             env, agent = envs[env_key]
             metrics = run_episode(env, agent, seed)
@@ -171,17 +176,7 @@ def to_results(
     for cond, episodes in rows:
         if cond.ladder != ladder:
             continue
-        ev = EvaluationSpec(
-            agent=cond.agent,
-            scenario=spec.scenario,
-            obs=cond.label,
-            obs_kwargs=dict(cond.obs_kwargs),
-            episodes=spec.seeds,
-            seed=spec.seed,
-            episode_s=spec.episode_s,
-            decision_interval_s=spec.decision_interval_s,
-        )
-        out.append(EvaluationResult(ev, [e["metrics"] for e in episodes]))
+        out.append(EvaluationResult(spec.evaluation_spec(cond, cond.label), [e["metrics"] for e in episodes]))
     return out
 
 

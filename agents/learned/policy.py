@@ -20,7 +20,7 @@ from envs.layout import DecodedObservation
 from envs.wrappers import ACTION_MODES, make_action_adapter
 from harvestsim.errors import UserInputError
 
-from ..base import Dispatcher
+from ..base import Dispatcher, episode_starts
 from .algorithms import NORMALISER_FILE, algorithm, check_model_path, read_run_config
 
 
@@ -124,12 +124,12 @@ class LearnedDispatcher(Dispatcher):
     def policy_observation(self, rows: np.ndarray, episode_start: np.ndarray | None = None) -> np.ndarray:
         """Raw env observations (n, layout.size) → what the model saw in training (features, normalisation)."""
         if self.features == "fill":
-            starts = np.zeros(len(rows), dtype=bool) if episode_start is None else np.asarray(episode_start, bool)
+            starts = episode_starts(episode_start, len(rows))
             extra = []
             for k, row in enumerate(rows):
                 if k not in self._estimators:
                     self._estimators[k] = make_fill_estimator(self.env)
-                elif starts.reshape(-1)[k] if starts.size == len(rows) else False:
+                elif starts[k]:
                     self._estimators[k].reset()
                 extra.append(self._estimators[k].features(row))
             rows = np.concatenate([rows, np.stack(extra)], axis=1).astype(np.float32)
