@@ -61,3 +61,13 @@ def atomic_save_figure(fig: Any, path: str | Path, dpi: int = 110, **savefig_kwa
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi, **savefig_kwargs)
     return atomic_write_bytes(path, buf.getvalue())
+
+
+def atomic_write_png(path: str | Path, image: Any) -> Path:
+    """A BGR uint8 image as a lossless PNG (encoded by OpenCV in memory, then written atomically)."""
+    import cv2
+
+    ok, data = cv2.imencode(".png", image)
+    if not ok:  # pragma: no cover - OpenCV encodes any uint8 BGR / grey image
+        raise ValueError(f"{path}: OpenCV could not encode a {getattr(image, 'shape', '?')} image as PNG")
+    return atomic_write_bytes(path, data.tobytes())

@@ -28,6 +28,7 @@ from harvestsim.atomic import atomic_open, atomic_write_json
 from harvestsim.dataset import BACKGROUND_FILE, LABELS_FILE, MASKS_FILE, load_video
 from harvestsim.errors import UserInputError
 from harvestsim.parallel import run_jobs
+from perception.maskrcnn.bundled import resolve_weights
 
 from .calibration import Calibration, load_calibration
 from .pipeline import PipelineConfig
@@ -91,8 +92,9 @@ def entry_key(video_dir: Path, config: PipelineConfig, calibration: Calibration)
     if fields.get("weights") is None:  # keys of detectors without weights stay what they were
         fields.pop("weights", None)
     h.update(json.dumps(fields, sort_keys=True, default=str).encode())
-    if config.weights and Path(config.weights).is_file():  # a retrained checkpoint at the same path is a new key
-        _hash_file(h, Path(config.weights))
+    weights = resolve_weights(config.weights)  # a bundled name hashes its file
+    if weights and Path(weights).is_file():  # a retrained checkpoint at the same path is a new key
+        _hash_file(h, Path(weights))
     h.update(json.dumps(calibration.to_dict(), sort_keys=True).encode())
     return h.hexdigest()[:32]
 

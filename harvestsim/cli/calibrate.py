@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from .options import add_weights_option
+
 
 def register(sub) -> None:
     p = sub.add_parser("calibrate", help="fit FL thresholds (KDE + K-means) on labelled videos",
@@ -12,8 +14,7 @@ def register(sub) -> None:
     p.add_argument("dataset_dir", type=Path, help="folder holding labelled-video directories")
     p.add_argument("--out", type=Path, required=True, help="calibration JSON to write")
     p.add_argument("--detector", default="background", help="ODM backend: background (default), oracle, maskrcnn")
-    p.add_argument("--weights", default=None,
-                   help="maskrcnn weights: checkpoint from `harvestsim detector train`, or coco (torch hub cache only)")
+    add_weights_option(p)
     p.add_argument("--attributes", default="normalised", choices=["normalised", "paper"],
                    help="attribute form (default normalised: per second, per MOR height, 5/95th percentiles)")
     p.add_argument("--rule", default="auto", choices=["auto", "midpoint", "antimode"],

@@ -8,6 +8,8 @@ from pathlib import Path
 
 from harvestsim.errors import UserInputError
 
+from .options import add_weights_option
+
 
 def add_library_arguments(parser: argparse.ArgumentParser) -> None:
     """Options naming a clip library and its cache (shared with `benchmark`)."""
@@ -43,8 +45,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="calibration JSON from `harvestsim calibrate` (default: the paper-preset calibration)",
     )
     add_library_arguments(build)
-    build.add_argument("--weights", default=None,
-                       help="maskrcnn weights: a checkpoint from `harvestsim detector train`, or coco (cached only)")
+    add_weights_option(build)
     build.add_argument("--jobs", type=int, default=None, help="worker processes (default: cores, at most 4)")
     build.add_argument("--no-progress", action="store_true")
     build.set_defaults(handler=run_build)

@@ -6,14 +6,15 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from .options import add_weights_option
+
 
 def register(sub) -> None:
     p = sub.add_parser("perceive", help="run the perception pipeline on a video: features, annotated MP4, metrics",
                        description=__doc__)
     p.add_argument("video_dir", type=Path, help="a labelled-video directory (or a folder of them)")
     p.add_argument("--detector", default="background", help="ODM backend: background (default), oracle, maskrcnn")
-    p.add_argument("--weights", default=None,
-                   help="maskrcnn weights: checkpoint from `harvestsim detector train`, or coco (torch hub cache only)")
+    add_weights_option(p)
     p.add_argument("--calibration", type=Path, default=None,
                    help="calibration JSON from `harvestsim calibrate`; without it only features are written")
     p.add_argument("--attribute-set", default="proposed", choices=["proposed", "i", "ii", "iii"],

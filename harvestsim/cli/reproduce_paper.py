@@ -6,6 +6,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from .options import add_weights_option
+
 
 def register(sub) -> None:
     p = sub.add_parser("reproduce-paper", help="rerun the seed paper's evaluation and write its report",
@@ -16,8 +18,7 @@ def register(sub) -> None:
     p.add_argument("--detector", default="background",
                    help="ODM backend: background (default, the paper's fixed camera), oracle (isolates the later "
                         "stages), maskrcnn")
-    p.add_argument("--weights", default=None,
-                   help="maskrcnn weights: checkpoint from `harvestsim detector train`, or coco (torch hub cache only)")
+    add_weights_option(p)
     p.add_argument("--attributes", default="normalised", choices=["normalised", "paper"],
                    help="attribute form (paper = raw px/frame min/max, to compare with its numbers)")
     p.add_argument("--flow", default="farneback", choices=["farneback", "dis"], help="optical flow method")

@@ -9,7 +9,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from harvestsim.atomic import atomic_write_bytes
+from harvestsim.atomic import atomic_write_png
 from harvestsim.errors import DatasetError
 
 BACKGROUND_FILE = "background.png"
@@ -22,10 +22,7 @@ def write_background(directory: str | Path, image: np.ndarray) -> Path:
         raise ValueError(f"background plate must be (H, W, 3) uint8, got {image.shape} {image.dtype}")
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    ok, data = cv2.imencode(".png", image)
-    if not ok:  # pragma: no cover - OpenCV always encodes uint8 BGR
-        raise DatasetError(f"{directory / BACKGROUND_FILE}: OpenCV could not encode the background plate")
-    return atomic_write_bytes(directory / BACKGROUND_FILE, data.tobytes())
+    return atomic_write_png(directory / BACKGROUND_FILE, image)
 
 
 def read_background(path: str | Path, width: int, height: int) -> np.ndarray | None:

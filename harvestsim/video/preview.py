@@ -10,7 +10,7 @@ import cv2
 import numpy as np
 
 from harvestsim.activity import ACTIVITY_BY_CODE
-from harvestsim.atomic import atomic_write_bytes
+from harvestsim.atomic import atomic_write_png
 from harvestsim.dataset import LabelledVideo, load_video
 
 PICKER_COLOURS = [(0, 200, 255), (255, 80, 200), (80, 255, 80), (255, 200, 0), (0, 80, 255), (200, 200, 200)]
@@ -74,7 +74,4 @@ def contact_sheet(
     rows = [np.pad(r, ((0, 0), (0, width - r.shape[1]), (0, 0))) for r in rows]
     sheet = np.concatenate(rows, axis=0)
     out_png = Path(out_png)
-    ok, data = cv2.imencode(".png", sheet)
-    if not ok:
-        raise RuntimeError("PNG encoding failed")
-    return atomic_write_bytes(out_png, data.tobytes())
+    return atomic_write_png(out_png, sheet)

@@ -8,6 +8,7 @@ from typing import ClassVar
 from harvestsim.errors import ConfigError
 
 BACKBONES = ("mobilenet_v3", "resnet50")
+NORMS = ("group", "batch")
 
 
 def _check_range(owner: str, name: str, value: float, lo: float, hi: float, lo_open: bool = False) -> None:
@@ -19,11 +20,15 @@ def _check_range(owner: str, name: str, value: float, lo: float, hi: float, lo_o
 @dataclass(frozen=True)
 class MaskRcnnConfig:
     """Model settings. ``input_scale`` resizes frames before the network (1.0 = native size: torchvision's
-    800 px default rescale is switched off); proposals and detections are cut well below torchvision's defaults."""
+    800 px default rescale is switched off); proposals and detections are cut well below torchvision's defaults.
+    ``norm`` is the backbone/FPN/mask-head normalisation when training from scratch: GroupNorm (default; batch
+    statistics of 2 frames are too noisy for BatchNorm) or BatchNorm. COCO weights always use frozen BatchNorm."""
 
     backbone: str = "mobilenet_v3"
     input_scale: float = 0.5  # 640x480 frames run at 320x240
     box_head_dim: int = 256  # TwoMLPHead width (torchvision uses 1024; 256 keeps the checkpoint small)
+    fpn_channels: int = 128  # FPN / RPN / mask-head width (torchvision uses 256)
+    norm: str = "group"
     rpn_pre_nms_test: int = 300
     rpn_post_nms_test: int = 100
     rpn_pre_nms_train: int = 1000
@@ -37,7 +42,8 @@ class MaskRcnnConfig:
 
     PRESETS: ClassVar[dict[str, dict]] = {
         "cpu-fast": {},
-        "paper": {"backbone": "resnet50", "input_scale": 1.0, "box_head_dim": 1024, "rpn_pre_nms_test": 1000,
+        "paper": {"backbone": "resnet50", "input_scale": 1.0, "box_head_dim": 1024, "fpn_channels": 256,
+                  "rpn_pre_nms_test": 1000,
                   "rpn_post_nms_test": 1000, "rpn_pre_nms_train": 2000, "rpn_post_nms_train": 2000,
                   "detections_per_image": 20},
     }
@@ -45,11 +51,17 @@ class MaskRcnnConfig:
     def __post_init__(self) -> None:
         if self.backbone not in BACKBONES:
             raise ConfigError(f"maskrcnn.backbone must be one of {', '.join(BACKBONES)}, got {self.backbone!r}")
+        if self.norm not in NORMS:
+            raise ConfigError(f"maskrcnn.norm must be one of {', '.join(NORMS)}, got {self.norm!r}")
         if self.device not in ("auto", "cpu", "cuda") and not self.device.startswith("cuda:"):
             raise ConfigError(f"maskrcnn.device must be auto, cpu or cuda[:N], got {self.device!r}")
         _check_range("maskrcnn", "input_scale", self.input_scale, 0.1, 2.0)
         for name in ("score_threshold", "mask_threshold"):
             _check_range("maskrcnn", name, getattr(self, name), 0.0, 1.0, lo_open=True)
+        _check_range("maskrcnn", "fpn_channels", self.fpn_channels, 8, 1024)
+        if self.fpn_channels % 8:
+            raise ConfigError(f"maskrcnn.fpn_channels must be a multiple of 8 (GroupNorm groups), "
+                              f"got {self.fpn_channels}")
         for name in ("box_head_dim", "rpn_pre_nms_test", "rpn_post_nms_test", "rpn_pre_nms_train",
                      "rpn_post_nms_train", "detections_per_image", "batch_size"):
             _check_range("maskrcnn", name, getattr(self, name), 1, 100_000)
@@ -72,24 +84,24 @@ class MaskRcnnConfig:
 
 
 # which model fields define the architecture (a checkpoint must match them); the rest may change at inference
-ARCHITECTURE_FIELDS = ("backbone", "box_head_dim")
+ARCHITECTURE_FIELDS = ("backbone", "box_head_dim", "fpn_channels", "norm")
 
 
 @dataclass(frozen=True)
 class TrainConfig:
-    """Training recipe. ``cpu`` (default): MobileNetV3 at 320x240 from scratch, a few hundred steps on 2 cores;
+    """Training recipe. ``cpu`` (default): MobileNetV3 at 320x240 from scratch, 1500 steps (~35 min on 2 cores);
     ``gpu``: ResNet-50 at native size, COCO transfer when the weights are cached."""
 
-    steps: int = 400
+    steps: int = 1500
     batch_size: int = 2
-    lr: float = 5e-4  # AdamW; 5e-3 diverged from scratch (design notes)
+    lr: float = 1e-3  # AdamW with GroupNorm; 5e-3 diverged from scratch with BatchNorm (design notes)
     weight_decay: float = 1e-4
-    warmup_steps: int = 20
+    warmup_steps: int = 50
     grad_clip: float = 10.0
     frame_stride: int = 2  # every n-th frame of each video (neighbours are near duplicates)
     val_fraction: float = 0.2  # share of videos held out (split by video)
     val_frames: int = 24  # validation frames scored at each checkpoint
-    checkpoint_every: int = 50
+    checkpoint_every: int = 100
     hflip: float = 0.5  # probability of a horizontal flip
     jitter: float = 0.3  # brightness / contrast jitter (fraction)
     blur: float = 0.3  # probability of a Gaussian blur (motion blur, defocus)

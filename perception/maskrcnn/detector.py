@@ -13,6 +13,7 @@ from torchvision.models.detection import MaskRCNN
 from harvestsim.errors import UserInputError
 from perception.detectors.base import Detections
 
+from .bundled import resolve_weights
 from .config import MaskRcnnConfig
 from .model import (
     COCO_PERSON,
@@ -80,11 +81,15 @@ def _load_cached(path: str, mtime_ns: int, size: int, overrides: MaskRcnnConfig 
 
 
 def load_detector(weights: str | Path | None, config: MaskRcnnConfig | None = None) -> MaskRcnnDetector:
-    """``weights``: ``"coco"`` (torch hub cache only, never downloaded) or one of our checkpoints; a checkpoint
-    rebuilds its own backbone and settings unless ``config`` overrides the inference settings."""
+    """``weights``: ``"coco"`` (torch hub cache only, never downloaded), ``"synthetic"`` (the bundled model) or one
+    of our checkpoints; a checkpoint rebuilds its own backbone and settings unless ``config`` overrides the
+    inference settings."""
+    source = str(weights) if weights is not None else ""
+    weights = resolve_weights(weights)
     if weights is None or str(weights) == "":
         raise UserInputError("detector 'maskrcnn' needs --weights: a checkpoint from `harvestsim detector train "
-                             "DATASET_DIR --out ckpt.pt`, or 'coco' when torchvision's COCO weights are cached")
+                             "DATASET_DIR --out ckpt.pt`, 'synthetic' (the bundled model) or 'coco' when "
+                             "torchvision's COCO weights are cached")
     if str(weights) == COCO:
         cfg = config or MaskRcnnConfig.preset("paper")
         return MaskRcnnDetector(build_coco_model(cfg), cfg, COCO)
@@ -93,4 +98,4 @@ def load_detector(weights: str | Path | None, config: MaskRcnnConfig | None = No
         read_checkpoint(path)  # raises the one-line missing-file error
     st = path.stat()
     model, cfg = _load_cached(str(path.resolve()), st.st_mtime_ns, st.st_size, config)
-    return MaskRcnnDetector(model, cfg, str(path))
+    return MaskRcnnDetector(model, cfg, source)

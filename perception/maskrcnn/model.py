@@ -9,20 +9,21 @@ from pathlib import Path
 
 import torch
 from torch import nn
-from torchvision.models import resnet50
+from torchvision.models import mobilenet_v3_large, resnet50
 from torchvision.models.detection import MaskRCNN, MaskRCNN_ResNet50_FPN_Weights
-from torchvision.models.detection.backbone_utils import _resnet_fpn_extractor, mobilenet_backbone
+from torchvision.models.detection.backbone_utils import BackboneWithFPN, _resnet_fpn_extractor
 from torchvision.models.detection.faster_rcnn import FastRCNNPredictor, TwoMLPHead
-from torchvision.models.detection.mask_rcnn import MaskRCNNPredictor
-from torchvision.models.detection.rpn import AnchorGenerator
+from torchvision.models.detection.mask_rcnn import MaskRCNNHeads, MaskRCNNPredictor
+from torchvision.models.detection.rpn import AnchorGenerator, RPNHead
 from torchvision.ops import FrozenBatchNorm2d
+from torchvision.ops.feature_pyramid_network import LastLevelMaxPool
 
 from harvestsim.atomic import atomic_open
 from harvestsim.errors import ConfigError, UserInputError
 
 from .config import ARCHITECTURE_FIELDS, MaskRcnnConfig
 
-CHECKPOINT_FORMAT = "harvestsim-maskrcnn-1"
+CHECKPOINT_FORMAT = "harvestsim-maskrcnn-2"  # 2: stage-end MobileNet FPN, GroupNorm
 PERSON_CLASSES = 2  # background + person
 COCO_CLASSES = 91
 COCO_PERSON = 1
@@ -69,28 +70,62 @@ def _common_kwargs(config: MaskRcnnConfig) -> dict:
     }
 
 
+def group_norm(channels: int) -> nn.GroupNorm:
+    """GroupNorm with 8 groups (every MobileNetV3 / ResNet / FPN width here is a multiple of 8)."""
+    return nn.GroupNorm(8 if channels % 8 == 0 else 1, channels)
+
+
+# MobileNetV3-Large blocks that end a stride stage (4, 8, 16, 32 px): torchvision's own MobileNet FPN taps the
+# *first* block of the last stage and the last block, both at stride 32 — a 20x45 px picker at 320x240 is then
+# under one feature cell, too coarse for masks. Tapping every stage's end gives FPN levels P2-P5 as for ResNet.
+MOBILENET_STAGE_ENDS = (3, 6, 12, 16)
+MOBILENET_ANCHORS = ((16,), (32,), (64,), (128,), (256,))  # one size per level P2-P6, as FPN
+MOBILENET_RATIOS = (0.5, 1.0, 2.0, 3.0)  # height / width; standing pickers are 2-3x taller than wide
+
+
+def _mobilenet_fpn(norm: type[nn.Module] | None, fpn_norm, channels: int) -> BackboneWithFPN:
+    features = mobilenet_v3_large(weights=None, norm_layer=norm).features
+    layers = {str(k): str(i) for i, k in enumerate(MOBILENET_STAGE_ENDS)}
+    in_channels = [features[k].out_channels for k in MOBILENET_STAGE_ENDS]
+    return BackboneWithFPN(features, layers, in_channels, channels, extra_blocks=LastLevelMaxPool(),
+                           norm_layer=fpn_norm)
+
+
 def build_model(config: MaskRcnnConfig, num_classes: int = PERSON_CLASSES, frozen_bn: bool = False) -> MaskRCNN:
-    """An untrained model; BatchNorm trains (from scratch) unless ``frozen_bn`` (pretrained weights)."""
+    """An untrained model. ``frozen_bn`` builds torchvision's exact COCO architecture (frozen BatchNorm, plain
+    FPN and heads) for pretrained weights; otherwise ``config.norm`` normalises backbone, FPN and mask head."""
     kw = _common_kwargs(config)
-    norm = FrozenBatchNorm2d if frozen_bn else nn.BatchNorm2d
-    if config.backbone == "resnet50":
-        backbone = _resnet_fpn_extractor(resnet50(weights=None, norm_layer=norm), 3 if frozen_bn else 5)
-        anchors = None
+    channels = config.fpn_channels
+    if frozen_bn:
+        norm, head_norm = FrozenBatchNorm2d, None
     else:
-        backbone = mobilenet_backbone(backbone_name="mobilenet_v3_large", weights=None, fpn=True,
-                                      norm_layer=norm, trainable_layers=6)
-        anchors = AnchorGenerator(((32, 64, 128, 256, 512),) * 3, ((0.5, 1.0, 2.0),) * 3)
-    return MaskRCNN(backbone, num_classes=None, rpn_anchor_generator=anchors,  # classes: box_predictor
-                    box_head=TwoMLPHead(backbone.out_channels * 7 * 7, config.box_head_dim),
+        norm = group_norm if config.norm == "group" else nn.BatchNorm2d
+        head_norm = group_norm if config.norm == "group" else None  # BN in 14x14 RoI heads is unstable
+    if config.backbone == "resnet50" and frozen_bn:  # torchvision's extractor: 256 channels, stem + layer1 frozen
+        backbone = _resnet_fpn_extractor(resnet50(weights=None, norm_layer=norm), 3)
+        anchors, rpn_head = None, None
+    elif config.backbone == "resnet50":
+        body = resnet50(weights=None, norm_layer=norm)
+        backbone = BackboneWithFPN(body, {f"layer{k}": str(k - 1) for k in range(1, 5)}, [256, 512, 1024, 2048],
+                                   channels, extra_blocks=LastLevelMaxPool(), norm_layer=head_norm)
+        anchors, rpn_head = None, RPNHead(channels, 3)
+    else:
+        backbone = _mobilenet_fpn(norm, head_norm, channels)
+        anchors = AnchorGenerator(MOBILENET_ANCHORS, (MOBILENET_RATIOS,) * len(MOBILENET_ANCHORS))
+        rpn_head = RPNHead(channels, len(MOBILENET_RATIOS))
+    return MaskRCNN(backbone, num_classes=None, rpn_anchor_generator=anchors, rpn_head=rpn_head,
+                    box_head=TwoMLPHead(channels * 7 * 7, config.box_head_dim),
                     box_predictor=FastRCNNPredictor(config.box_head_dim, num_classes),
-                    mask_predictor=MaskRCNNPredictor(256, 256, num_classes), **kw)
+                    mask_head=MaskRCNNHeads(channels, (channels,) * 4, 1, norm_layer=head_norm),
+                    mask_predictor=MaskRCNNPredictor(channels, channels, num_classes), **kw)
 
 
 def build_coco_model(config: MaskRcnnConfig) -> MaskRCNN:
     """The COCO-pretrained ResNet-50 model (91 classes; keep label 1 = person), from the hub cache only."""
     state = _coco_state_dict(config)
-    if config.box_head_dim != 1024:
-        raise ConfigError(f"--weights coco needs maskrcnn.box_head_dim 1024 (the COCO head), got {config.box_head_dim}")
+    if config.box_head_dim != 1024 or config.fpn_channels != 256:
+        raise ConfigError("--weights coco needs maskrcnn.box_head_dim 1024 and fpn_channels 256 (the COCO heads), "
+                          f"got {config.box_head_dim} and {config.fpn_channels}")
     model = build_model(config, COCO_CLASSES, frozen_bn=True)
     model.load_state_dict(state)
     return model
@@ -100,7 +135,7 @@ def coco_transfer_model(config: MaskRcnnConfig) -> MaskRCNN:
     """COCO weights with fresh 2-class box and mask predictors: the paper's transfer learning."""
     model = build_coco_model(config)
     model.roi_heads.box_predictor = FastRCNNPredictor(config.box_head_dim, PERSON_CLASSES)
-    model.roi_heads.mask_predictor = MaskRCNNPredictor(256, 256, PERSON_CLASSES)
+    model.roi_heads.mask_predictor = MaskRCNNPredictor(config.fpn_channels, 256, PERSON_CLASSES)
     return model
 
 
@@ -131,6 +166,26 @@ def save_checkpoint(path: Path, model: MaskRCNN, config: MaskRcnnConfig, extra: 
     with atomic_open(path, "wb") as fh:
         torch.save(body, fh)
     return path
+
+
+# what an exported checkpoint keeps besides the weights: where the model came from and how good it was
+PROVENANCE_KEYS = ("train", "step", "val_history", "history", "train_videos", "val_videos", "train_video_names",
+                   "val_video_names", "seconds")
+
+
+def export_checkpoint(src: str | Path, dst: str | Path, half: bool = True) -> Path:
+    """Write ``src`` without optimiser / RNG state (inference only; cannot be resumed), fp16 weights unless
+    ``half`` is False: about a sixth of a training checkpoint, small enough to share or ship."""
+    body = read_checkpoint(src)
+    state = {k: (v.half() if half and v.is_floating_point() else v) for k, v in body["model"].items()}
+    small = {k: body[k] for k in ("format", "config", "num_classes", "frozen_bn")}
+    small.update({k: body[k] for k in PROVENANCE_KEYS if k in body})
+    small.update(model=state, exported_from=Path(src).name, weights_dtype="float16" if half else "float32")
+    dst = Path(dst)
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_open(dst, "wb") as fh:
+        torch.save(small, fh)
+    return dst
 
 
 def _num_classes(model: MaskRCNN) -> int:

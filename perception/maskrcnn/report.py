@@ -8,9 +8,11 @@ from harvestsim.dataset import find_videos, load_video
 from harvestsim.dataset.writer import write_json_atomic
 from harvestsim.errors import DatasetError
 
+from .bundled import resolve_weights
 from .detector import COCO, load_detector
 from .evaluate import evaluate_masks
 from .model import read_checkpoint
+from .preview import mask_comparison_sheet
 
 
 def held_out_videos(dataset_dir: Path, weights: str, use_all: bool) -> tuple[list[Path], str]:
@@ -20,13 +22,16 @@ def held_out_videos(dataset_dir: Path, weights: str, use_all: bool) -> tuple[lis
         raise DatasetError(f"{dataset_dir}: no labelled videos (directories with labels.json) found")
     if use_all or weights == COCO:
         return dirs, "all videos"
-    val = {Path(v).resolve() for v in read_checkpoint(weights).get("val_videos", [])}
-    held = [d for d in dirs if d.resolve() in val]
+    body = read_checkpoint(resolve_weights(weights))
+    val = {Path(v).resolve() for v in body.get("val_videos", [])}
+    names = set(body.get("val_video_names", []))  # dataset-relative: the split survives a moved dataset
+    root = Path(dataset_dir).resolve()
+    held = [d for d in dirs if d.resolve() in val or d.resolve().relative_to(root).as_posix() in names]
     return (held, "held out in training") if held else (dirs, "all videos (none of the held-out ones found)")
 
 
 def evaluate_checkpoint(dataset_dir: Path, weights: str, use_all: bool = False, out: Path | None = None,
-                        progress: bool = True) -> dict:
+                        progress: bool = True, preview: Path | None = None) -> dict:
     """Mask IoU, AP@0.5 (boxes, masks), recall / precision (IoU 0.3, as the pipeline matches) on held-out videos."""
     from perception.detection_quality import detection_quality
     from perception.pipeline import PipelineConfig
@@ -35,7 +40,10 @@ def evaluate_checkpoint(dataset_dir: Path, weights: str, use_all: bool = False, 
     dirs = [d for d in dirs if load_video(d, verify_frames=False).has_masks]
     if not dirs:
         raise DatasetError(f"{dataset_dir}: no video with masks to evaluate on")
-    quality = evaluate_masks(load_detector(weights), dirs, progress)
+    detector = load_detector(weights)
+    quality = evaluate_masks(detector, dirs, progress)
+    if preview is not None:
+        mask_comparison_sheet(detector, dirs, preview)
     cfg = PipelineConfig(detector="maskrcnn", weights=weights)
     boxes = None
     for d in dirs:

@@ -15,6 +15,7 @@ from tqdm import tqdm
 from harvestsim.atomic import atomic_save_figure
 from harvestsim.errors import UserInputError
 
+from .bundled import resolve_weights
 from .config import MaskRcnnConfig, TrainConfig
 from .data import Sample, augment, load_samples, split_videos, to_target
 from .evaluate import MaskQuality
@@ -124,7 +125,8 @@ def _initial_model(config: MaskRcnnConfig, weights: str | None):
         return build_model(config)
     if weights == "coco":
         return coco_transfer_model(config)
-    model, _ = model_from_checkpoint(read_checkpoint(weights), weights, config)  # fine-tune our own checkpoint
+    path = resolve_weights(weights)  # fine-tune our own (or the bundled) checkpoint
+    model, _ = model_from_checkpoint(read_checkpoint(path), weights, config)
     return model
 
 
@@ -140,7 +142,7 @@ def train(dataset_dir: Path, out: Path, config: MaskRcnnConfig | None = None, re
         if not out.is_file():
             raise UserInputError(f"--resume: {out} does not exist yet (drop --resume to start a new run)")
         state = read_checkpoint(out)
-        if "train" not in state:
+        if "optimizer" not in state:
             raise UserInputError(f"--resume: {out} has no training state (an exported model)")
         cfg = MaskRcnnConfig.from_dict(dict(state["config"]))
         stored = TrainConfig(**state["train"])
@@ -173,7 +175,12 @@ def train(dataset_dir: Path, out: Path, config: MaskRcnnConfig | None = None, re
             step, history = int(state["step"]), list(state["history"])
             val_hist = [(int(a), float(b)) for a, b in state["val_history"]]
         t_start = time.perf_counter()
+        seconds_before = float(state.get("seconds", 0.0)) if state is not None else 0.0
         start_step = step
+        root = Path(dataset_dir).resolve()
+
+        def names(dirs: list[Path]) -> list[str]:  # dataset-relative, so a moved dataset still finds its split
+            return [d.resolve().relative_to(root).as_posix() for d in dirs]
         bar = tqdm(total=rc.steps, initial=step, desc="train maskrcnn", unit="step", disable=not progress)
 
         bn_set = [train_set[i] for i in np.random.default_rng([rc.seed, 2]).permutation(len(train_set))[:32]]
@@ -187,6 +194,8 @@ def train(dataset_dir: Path, out: Path, config: MaskRcnnConfig | None = None, re
                 "train": asdict(rc), "step": step, "optimizer": optim.state_dict(), "history": history,
                 "val_history": val_hist, "torch_rng": torch.get_rng_state(), "np_rng": rng.bit_generator.state,
                 "train_videos": [str(d) for d in train_dirs], "val_videos": [str(d) for d in val_dirs],
+                "train_video_names": names(train_dirs), "val_video_names": names(val_dirs),
+                "seconds": seconds_before + time.perf_counter() - t_start,
             })
             _save_loss_png(loss_png_path(out), history, val_hist)
 

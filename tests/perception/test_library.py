@@ -104,3 +104,18 @@ def test_parallel_build_gives_the_same_entries(tiny_library, tmp_path: Path) -> 
     for a, b in zip(serial, report.entries, strict=True):
         assert a.key == b.key and np.array_equal(a.fl, b.fl) and np.array_equal(a.attributes, b.attributes,
                                                                                   equal_nan=True)
+
+
+def test_cli_builds_a_maskrcnn_library_with_the_bundled_weights(tiny_library, tmp_path: Path) -> None:
+    from harvestsim.cli import main
+
+    root, _, videos, calibration = tiny_library
+    cal = calibration.save(tmp_path / "calibration.json")
+    args = ["library", "build", "--videos", str(videos[0].parent), "--calibration", str(cal), "--library", "mr",
+            "--cache-dir", str(tmp_path / "cache"), "--detector", "maskrcnn", "--weights", "synthetic",
+            "--jobs", "1", "--no-progress"]
+    assert main(args) == 0
+    entries = load_library("mr", tmp_path / "cache")
+    assert len(entries) == 2 and all(e.fl.shape == (80, 2) for e in entries)
+    oracle_keys = {e.key for e in load_library("tiny", root)}
+    assert oracle_keys.isdisjoint(e.key for e in entries)  # detector + weights file are in the key

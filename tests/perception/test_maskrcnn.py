@@ -1,8 +1,10 @@
 """Mask R-CNN backend: tiny training runs (save, reload, resume), inference through the detector interface, the
 pipeline and CLI wiring, clear errors for bad weights, and the mask metrics. Nothing downloads."""
 
+import json
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 import torch
@@ -10,11 +12,14 @@ import torch
 from harvestsim.cli import main
 from harvestsim.dataset import load_video
 from harvestsim.errors import ConfigError, UserInputError
+from harvestsim.video.clip import write_labelled_video
+from harvestsim.video.config import RenderConfig
+from harvestsim.video.timelines import paper_timeline
 from perception.detectors import Detections, make_detector
-from perception.maskrcnn import MaskRcnnConfig, TrainConfig
+from perception.maskrcnn import MaskRcnnConfig, TrainConfig, bundled
 from perception.maskrcnn.detector import load_detector
-from perception.maskrcnn.evaluate import average_precision, box_iou, mask_iou
-from perception.maskrcnn.model import coco_cache_path, read_checkpoint
+from perception.maskrcnn.evaluate import average_precision, box_iou, evaluate_masks, mask_iou
+from perception.maskrcnn.model import build_model, coco_cache_path, export_checkpoint, read_checkpoint
 from perception.maskrcnn.training import loss_png_path, train
 from perception.pipeline import PipelineConfig, run_pipeline
 
@@ -95,6 +100,42 @@ def test_registry_and_pipeline_use_the_checkpoint(checkpoint: Path, dataset: Pat
     assert res.detected.shape == (6, 2)
 
 
+def test_mobilenet_fpn_has_fine_levels_for_small_pickers() -> None:
+    """P2-P6 (strides 4-64): torchvision's stock MobileNet FPN stops at stride 32, under one cell per picker."""
+    model = build_model(MaskRcnnConfig()).eval()
+    with torch.no_grad():
+        feats = model.backbone(torch.zeros(1, 3, 240, 320))
+    assert [tuple(f.shape[-2:]) for f in feats.values()] == [(60, 80), (30, 40), (15, 20), (8, 10), (4, 5)]
+    assert all(f.shape[1] == MaskRcnnConfig().fpn_channels for f in feats.values())
+    assert any(isinstance(m, torch.nn.GroupNorm) for m in model.modules())
+    assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in model.modules())
+    assert any(isinstance(m, torch.nn.BatchNorm2d) for m in build_model(MaskRcnnConfig(norm="batch")).modules())
+
+
+def test_export_is_small_loads_and_cannot_resume(checkpoint: Path, dataset: Path, tmp_path: Path) -> None:
+    small = export_checkpoint(checkpoint, tmp_path / "small.pt")
+    assert small.stat().st_size < 0.4 * checkpoint.stat().st_size  # no AdamW moments, fp16 weights
+    body = read_checkpoint(small)
+    assert "optimizer" not in body and body["step"] == 3 and body["weights_dtype"] == "float16"
+    full, half = load_detector(checkpoint), load_detector(small)
+    assert half.model.backbone.body["0"][0].weight.dtype == torch.float32  # cast back on load
+    x = torch.rand(1, 3, 60, 80)
+    with torch.no_grad():
+        a, b = full.model.backbone(x)["0"], half.model.backbone(x)["0"]
+    assert torch.allclose(a, b, atol=0.05 * float(a.abs().max()))
+    with pytest.raises(UserInputError, match="no training state"):
+        train(dataset, small, recipe=TrainConfig.preset("tiny", steps=5), resume=True, progress=False)
+    assert main(["detector", "export", str(checkpoint), "--out", str(tmp_path / "cli.pt")]) == 0
+    assert read_checkpoint(tmp_path / "cli.pt")["weights_dtype"] == "float16"
+
+
+def test_bundled_name_resolves_or_names_the_missing_file(tmp_path: Path, monkeypatch) -> None:
+    assert bundled.resolve_weights("some/ckpt.pt") == "some/ckpt.pt" and bundled.resolve_weights(None) is None
+    monkeypatch.setitem(bundled.BUNDLED, "synthetic", tmp_path / "absent.pt")
+    with pytest.raises(UserInputError, match=r"absent\.pt"):
+        load_detector("synthetic")
+
+
 def test_missing_and_bad_weights_give_one_line_errors(tmp_path: Path, checkpoint: Path) -> None:
     with pytest.raises(UserInputError, match="needs --weights"):
         make_detector("maskrcnn")
@@ -155,3 +196,28 @@ def test_mask_metrics_on_known_cases() -> None:
     assert average_precision(np.array([0.9, 0.8]), np.array([True, True]), 2) == pytest.approx(1.0)
     assert average_precision(np.array([0.9, 0.8]), np.array([False, True]), 2) < 0.6
     assert average_precision(np.zeros(0), np.zeros(0, bool), 3) == 0.0
+
+
+def test_bundled_model_segments_pickers_on_an_unseen_synthetic_clip(tmp_path: Path) -> None:
+    """The shipped checkpoint (cpu recipe, paper preset seed 0) on a clip rendered with seeds it never saw."""
+    assert bundled.BUNDLED["synthetic"].is_file(), "perception/maskrcnn/weights/ must ship the synthetic model"
+    rng = np.random.default_rng(1)
+    timelines = [paper_timeline(kind, 10, rng) for kind in ("mixed", "picking")]
+    clip = write_labelled_video(tmp_path / "clip", timelines, RenderConfig(), seed=1001, n_frames=10)
+    torch.set_num_threads(1)
+    quality = evaluate_masks(load_detector("synthetic"), [clip], progress=False)
+    assert quality.n_gt == 20
+    assert quality.mean_iou > 0.5 and quality.as_dict()["mask_ap50"] > 0.6  # measured 0.72 / 1.0
+    res = run_pipeline(load_video(clip), PipelineConfig(detector="maskrcnn", weights="synthetic"), progress=False)
+    assert res.detected.mean() > 0.8  # picker-frames the pipeline matched to a detection
+
+
+def test_evaluate_cli_writes_scores_and_a_masks_preview(checkpoint: Path, dataset: Path, tmp_path: Path) -> None:
+    scores, preview = tmp_path / "scores.json", tmp_path / "masks.png"
+    assert main(["detector", "evaluate", str(dataset), "--weights", str(checkpoint), "--out", str(scores),
+                 "--preview", str(preview), "--no-progress"]) == 0
+    body = json.loads(scores.read_text())
+    assert body["videos"] == 1 and body["split"] == "held out in training" and 0 <= body["mask_iou"] <= 1
+    sheet = cv2.imread(str(preview))
+    assert sheet.shape[0] == 200 + 2  # one held-out video = one row of 200 px (+ 2 px gap)
+    assert sheet.shape[1] > 3 * 2 * 20  # 2 frames x (video | labels | prediction)
