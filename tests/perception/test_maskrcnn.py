@@ -198,16 +198,17 @@ def test_mask_metrics_on_known_cases() -> None:
     assert average_precision(np.zeros(0), np.zeros(0, bool), 3) == 0.0
 
 
-def test_bundled_model_segments_pickers_on_an_unseen_synthetic_clip(tmp_path: Path) -> None:
-    """The shipped checkpoint (cpu recipe, paper preset seed 0) on a clip rendered with seeds it never saw."""
+@pytest.mark.parametrize("look", ["polytunnel", "orchard"])
+def test_bundled_model_segments_pickers_on_an_unseen_synthetic_clip(look: str, tmp_path: Path) -> None:
+    """The shipped checkpoint on a clip of each look rendered with seeds it never saw (measured IoU 0.67-0.75)."""
     assert bundled.BUNDLED["synthetic"].is_file(), "perception/maskrcnn/weights/ must ship the synthetic model"
     rng = np.random.default_rng(1)
     timelines = [paper_timeline(kind, 10, rng) for kind in ("mixed", "picking")]
-    clip = write_labelled_video(tmp_path / "clip", timelines, RenderConfig(), seed=1001, n_frames=10)
+    clip = write_labelled_video(tmp_path / "clip", timelines, RenderConfig(look=look), seed=1001, n_frames=10)
     torch.set_num_threads(1)
     quality = evaluate_masks(load_detector("synthetic"), [clip], progress=False)
     assert quality.n_gt == 20
-    assert quality.mean_iou > 0.5 and quality.as_dict()["mask_ap50"] > 0.6  # measured 0.72 / 1.0
+    assert quality.mean_iou > 0.5 and quality.as_dict()["mask_ap50"] > 0.6
     res = run_pipeline(load_video(clip), PipelineConfig(detector="maskrcnn", weights="synthetic"), progress=False)
     assert res.detected.mean() > 0.8  # picker-frames the pipeline matched to a detection
 
