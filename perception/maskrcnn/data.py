@@ -42,6 +42,20 @@ def split_videos(root: Path, val_fraction: float, seed: int) -> tuple[list[Path]
     return train, val
 
 
+def video_names(root: Path, dirs: list[Path]) -> list[str]:
+    """Each video's path relative to the dataset ``root`` (POSIX), so a split survives a moved or regenerated
+    dataset; a video outside ``root`` (a symlink elsewhere) keeps its absolute path."""
+    root, out = Path(root), []
+    for d in map(Path, dirs):
+        for base, path in ((root, d), (root.resolve(), d.resolve())):
+            if path.is_relative_to(base):
+                out.append(path.relative_to(base).as_posix())
+                break
+        else:
+            out.append(d.resolve().as_posix())
+    return out
+
+
 def load_samples(dirs: list[Path], scale: float, stride: int = 1, min_pixels: int = 20) -> list[Sample]:
     """Every ``stride``-th frame of each video, resized by ``scale``; pickers with tiny masks are dropped."""
     samples = []

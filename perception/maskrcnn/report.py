@@ -9,6 +9,7 @@ from harvestsim.dataset.writer import write_json_atomic
 from harvestsim.errors import DatasetError
 
 from .bundled import resolve_weights
+from .data import video_names
 from .detector import COCO, load_detector
 from .evaluate import evaluate_masks
 from .model import read_checkpoint
@@ -25,8 +26,8 @@ def held_out_videos(dataset_dir: Path, weights: str, use_all: bool) -> tuple[lis
     body = read_checkpoint(resolve_weights(weights))
     val = {Path(v).resolve() for v in body.get("val_videos", [])}
     names = set(body.get("val_video_names", []))  # dataset-relative: the split survives a moved dataset
-    root = Path(dataset_dir).resolve()
-    held = [d for d in dirs if d.resolve() in val or d.resolve().relative_to(root).as_posix() in names]
+    held = [d for d, name in zip(dirs, video_names(dataset_dir, dirs), strict=True)
+            if d.resolve() in val or name in names]
     return (held, "held out in training") if held else (dirs, "all videos (none of the held-out ones found)")
 
 

@@ -17,7 +17,7 @@ from harvestsim.errors import UserInputError
 
 from .bundled import resolve_weights
 from .config import MaskRcnnConfig, TrainConfig
-from .data import Sample, augment, load_samples, split_videos, to_target
+from .data import Sample, augment, load_samples, split_videos, to_target, video_names
 from .evaluate import MaskQuality
 from .model import (
     apply_inference_settings,
@@ -177,10 +177,6 @@ def train(dataset_dir: Path, out: Path, config: MaskRcnnConfig | None = None, re
         t_start = time.perf_counter()
         seconds_before = float(state.get("seconds", 0.0)) if state is not None else 0.0
         start_step = step
-        root = Path(dataset_dir).resolve()
-
-        def names(dirs: list[Path]) -> list[str]:  # dataset-relative, so a moved dataset still finds its split
-            return [d.resolve().relative_to(root).as_posix() for d in dirs]
         bar = tqdm(total=rc.steps, initial=step, desc="train maskrcnn", unit="step", disable=not progress)
 
         bn_set = [train_set[i] for i in np.random.default_rng([rc.seed, 2]).permutation(len(train_set))[:32]]
@@ -194,7 +190,8 @@ def train(dataset_dir: Path, out: Path, config: MaskRcnnConfig | None = None, re
                 "train": asdict(rc), "step": step, "optimizer": optim.state_dict(), "history": history,
                 "val_history": val_hist, "torch_rng": torch.get_rng_state(), "np_rng": rng.bit_generator.state,
                 "train_videos": [str(d) for d in train_dirs], "val_videos": [str(d) for d in val_dirs],
-                "train_video_names": names(train_dirs), "val_video_names": names(val_dirs),
+                "train_video_names": video_names(dataset_dir, train_dirs),
+                "val_video_names": video_names(dataset_dir, val_dirs),
                 "seconds": seconds_before + time.perf_counter() - t_start,
             })
             _save_loss_png(loss_png_path(out), history, val_hist)

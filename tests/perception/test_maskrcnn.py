@@ -2,6 +2,7 @@
 pipeline and CLI wiring, clear errors for bad weights, and the mask metrics. Nothing downloads."""
 
 import json
+import shutil
 from pathlib import Path
 
 import cv2
@@ -17,9 +18,11 @@ from harvestsim.video.config import RenderConfig
 from harvestsim.video.timelines import paper_timeline
 from perception.detectors import Detections, make_detector
 from perception.maskrcnn import MaskRcnnConfig, TrainConfig, bundled
+from perception.maskrcnn.data import video_names
 from perception.maskrcnn.detector import load_detector
 from perception.maskrcnn.evaluate import average_precision, box_iou, evaluate_masks, mask_iou
 from perception.maskrcnn.model import build_model, coco_cache_path, export_checkpoint, read_checkpoint
+from perception.maskrcnn.report import held_out_videos
 from perception.maskrcnn.training import loss_png_path, train
 from perception.pipeline import PipelineConfig, run_pipeline
 
@@ -222,3 +225,15 @@ def test_evaluate_cli_writes_scores_and_a_masks_preview(checkpoint: Path, datase
     sheet = cv2.imread(str(preview))
     assert sheet.shape[0] == 200 + 2  # one held-out video = one row of 200 px (+ 2 px gap)
     assert sheet.shape[1] > 3 * 2 * 20  # 2 frames x (video | labels | prediction)
+
+
+def test_held_out_split_is_found_in_a_moved_dataset(checkpoint: Path, dataset: Path, tmp_path: Path) -> None:
+    moved = tmp_path / "elsewhere"
+    shutil.copytree(dataset, moved)
+    held, split = held_out_videos(moved, str(checkpoint), use_all=False)
+    stored = read_checkpoint(checkpoint)["val_video_names"]
+    assert split == "held out in training" and [d.name for d in held] == stored
+    (tmp_path / "root").mkdir()
+    (tmp_path / "root" / "linked").symlink_to(moved / stored[0])  # a video outside the root, through a link
+    assert video_names(tmp_path / "root", [tmp_path / "root" / "linked"]) == ["linked"]
+    assert video_names(tmp_path / "root", [moved / stored[0]]) == [(moved / stored[0]).resolve().as_posix()]
