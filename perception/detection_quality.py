@@ -45,6 +45,13 @@ class DetectionQuality:
                                 self.seconds + other.seconds)
 
 
+def frame_box_matches(video, t: int, dets, min_iou: float = 0.3) -> tuple[int, int, int]:
+    """(visible labelled pickers, pickers matched one-to-one at IoU >= ``min_iou``, detections) in frame ``t``."""
+    gt = np.array([p.boxes[t] for p in video.labels.pickers], np.float32).reshape(-1, 4)
+    pairs = match_to_ground_truth(dets.boxes, gt, min_iou) if len(dets) else []
+    return int(np.isfinite(gt).all(axis=1).sum()), len(pairs), len(dets)
+
+
 def detection_quality(video, config: PipelineConfig | None = None, frames: list[np.ndarray] | None = None,
                       min_iou: float = 0.3) -> DetectionQuality:
     """Run ``config``'s detector (primed as the pipeline primes it) over ``video`` and count box matches."""
@@ -60,12 +67,8 @@ def detection_quality(video, config: PipelineConfig | None = None, frames: list[
         t0 = time.perf_counter()
         dets = detector.detect(frame, t)
         seconds += time.perf_counter() - t0
-        gt = np.array([p.boxes[t] for p in video.labels.pickers], np.float32).reshape(-1, 4)
-        pairs = match_to_ground_truth(dets.boxes, gt, min_iou) if len(dets) else []
-        visible += int(np.isfinite(gt).all(axis=1).sum())
-        found += len(pairs)
-        matched += len(pairs)
-        detections += len(dets)
+        v, f, n = frame_box_matches(video, t, dets, min_iou)
+        visible, found, matched, detections = visible + v, found + f, matched + f, detections + n
         if isinstance(detector, BackgroundDetector):
             fg_share.append(float(dets.masks.any(axis=0).mean()) if len(dets) else 0.0)
     fg = float(np.mean(fg_share)) if fg_share else float("nan")

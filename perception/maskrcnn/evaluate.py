@@ -13,6 +13,7 @@ from scipy.optimize import linear_sum_assignment
 from tqdm import tqdm
 
 from harvestsim.dataset import load_video
+from perception.detection_quality import frame_box_matches
 from perception.detectors.base import Detections, boxes_of_masks
 
 
@@ -79,6 +80,9 @@ class MaskQuality:
     mask_tp: list[np.ndarray] = field(default_factory=list)
     frames: int = 0
     seconds: float = 0.0
+    # box recall / precision as the pipeline matches (IoU 0.3 to the labelled boxes), from the same detections
+    visible: int = 0
+    found: int = 0
 
     def add(self, dets: Detections, gt_masks: np.ndarray, min_iou: float = 0.5) -> None:
         gt_boxes = boxes_of_masks(gt_masks)
@@ -94,6 +98,22 @@ class MaskQuality:
         self.box_tp.append(greedy_true_positives(box_iou(dets.boxes, gt_boxes), dets.scores, min_iou))
         self.mask_tp.append(greedy_true_positives(m_iou, dets.scores, min_iou))
         self.frames += 1
+
+    def add_box_matches(self, visible: int, found: int) -> None:
+        self.visible += visible
+        self.found += found
+
+    @property
+    def n_detections(self) -> int:
+        return int(sum(len(s) for s in self.scores))
+
+    @property
+    def recall(self) -> float:
+        return self.found / self.visible if self.visible else float("nan")
+
+    @property
+    def precision(self) -> float:
+        return self.found / self.n_detections if self.n_detections else float("nan")
 
     @property
     def n_gt(self) -> int:
@@ -118,8 +138,9 @@ class MaskQuality:
 
     def as_dict(self) -> dict[str, float]:
         return {"mask_iou": self.mean_iou, "box_ap50": self.box_ap50, "mask_ap50": self.mask_ap50,
-                "gt_pickers": self.n_gt, "detections": int(sum(len(s) for s in self.scores)), "frames": self.frames,
-                "fps": self.frames / self.seconds if self.seconds > 0 else float("nan")}
+                "gt_pickers": self.n_gt, "detections": self.n_detections, "frames": self.frames,
+                "fps": self.frames / self.seconds if self.seconds > 0 else float("nan"),
+                "recall": self.recall, "precision": self.precision}
 
 
 def gt_instance_masks(video, t: int, min_pixels: int = 20) -> np.ndarray:
@@ -129,8 +150,9 @@ def gt_instance_masks(video, t: int, min_pixels: int = 20) -> np.ndarray:
 
 
 def evaluate_masks(detector, video_dirs: Iterable[Path], progress: bool = True, min_iou: float = 0.5,
-                   chunk: int = 8) -> MaskQuality:
-    """Run ``detector`` (with ``detect_batch``) over the videos and pool mask IoU / AP@``min_iou``."""
+                   chunk: int = 8, box_min_iou: float = 0.3) -> MaskQuality:
+    """Run ``detector`` (with ``detect_batch``) over the videos once and pool mask IoU / AP@``min_iou`` and the
+    pipeline's box recall / precision at ``box_min_iou``."""
     quality = MaskQuality()
     dirs = list(video_dirs)
     for d in tqdm(dirs, desc="evaluate masks", unit="video", disable=not progress):
@@ -143,4 +165,6 @@ def evaluate_masks(detector, video_dirs: Iterable[Path], progress: bool = True, 
             quality.seconds += time.perf_counter() - t0
             for k, det in enumerate(dets):
                 quality.add(det, gt_instance_masks(video, start + k), min_iou)
+                visible, found, _ = frame_box_matches(video, start + k, det, box_min_iou)
+                quality.add_box_matches(visible, found)
     return quality

@@ -33,10 +33,8 @@ def held_out_videos(dataset_dir: Path, weights: str, use_all: bool) -> tuple[lis
 
 def evaluate_checkpoint(dataset_dir: Path, weights: str, use_all: bool = False, out: Path | None = None,
                         progress: bool = True, preview: Path | None = None) -> dict:
-    """Mask IoU, AP@0.5 (boxes, masks), recall / precision (IoU 0.3, as the pipeline matches) on held-out videos."""
-    from perception.detection_quality import detection_quality
-    from perception.pipeline import PipelineConfig
-
+    """Mask IoU, AP@0.5 (boxes, masks), recall / precision (IoU 0.3, as the pipeline matches) on held-out videos,
+    all from one pass of the detector."""
     dirs, split = held_out_videos(Path(dataset_dir), weights, use_all)
     dirs = [d for d in dirs if load_video(d, verify_frames=False).has_masks]
     if not dirs:
@@ -45,13 +43,8 @@ def evaluate_checkpoint(dataset_dir: Path, weights: str, use_all: bool = False, 
     quality = evaluate_masks(detector, dirs, progress)
     if preview is not None:
         mask_comparison_sheet(detector, dirs, preview)
-    cfg = PipelineConfig(detector="maskrcnn", weights=weights)
-    boxes = None
-    for d in dirs:
-        q = detection_quality(load_video(d), cfg)
-        boxes = q if boxes is None else boxes + q
-    res = {**quality.as_dict(), "recall": boxes.recall, "precision": boxes.precision, "videos": len(dirs),
-           "split": split, "weights": str(weights), "video_dirs": [str(d) for d in dirs]}
+    res = {**quality.as_dict(), "videos": len(dirs), "split": split, "weights": str(weights),
+           "video_dirs": [str(d) for d in dirs]}
     if out is not None:
         write_json_atomic(Path(out), res)
     return res
