@@ -9,10 +9,16 @@ agent, and a picker waiting with a full tray is shown frames of pickers waiting,
   sub-activity (a real transition, perception lag included);
 * when a run is used up while the activity goes on, the stream chains to another run of the same sub-activity,
   entering it ``settle_frames`` in (steady state, not a second transition);
-* runs are drawn from the picker's distance band (MOR height expected at her distance from the headland camera:
-  < 40, 40-100, > 100 px) where the library has that sub-activity in that band, else from any band, else (a
+* runs are drawn from the picker's distance band (MOR height expected at her distance from the camera that sees
+  her: < 40, 40-100, > 100 px) where the library has that sub-activity in that band, else from any band, else (a
   library without that sub-activity) from runs of the same P/NP class; both fallbacks are counted and reported
   in ``episode_metrics`` (``replay_band_fallbacks``, ``replay_class_fallbacks``).
+
+Cameras: a fixed camera sees a picker only as far as the library was filmed (the renderer's 2.5-25 m), so a
+field's rows carry one camera every ``camera_spacing_m`` (default: that visible range, 25 m), each looking down
+the row, and a picker at ``y`` metres is ``y mod camera_spacing_m`` from the one behind her.
+``camera_spacing_m=None`` is a single headland camera for the whole row: pickers beyond its range all read as the
+farthest band, whose frames the library hardly has (most of a 120 m row would replay 25 m frames).
 
 ``match="class"`` restores the P/NP-only mapping (for comparison). Runs are drawn with probability proportional
 to their length, from ``self.np_random``-derived streams only.
@@ -21,6 +27,7 @@ to their length, from ``self.np_random``-derived streams only.
 from __future__ import annotations
 
 import bisect
+import numbers
 from collections.abc import Callable
 
 import numpy as np
@@ -56,6 +63,7 @@ class ReplaySource:
         match: str = "activity",
         distance_bands: bool = True,
         focal_px: float | None = None,
+        camera_spacing_m: float | str | None = "visible",
     ) -> None:
         if match not in MATCH_MODES:
             raise ConfigError(f"replay match = {match!r} (allowed: {', '.join(MATCH_MODES)})")
@@ -68,6 +76,17 @@ class ReplaySource:
         render = RenderConfig()  # the camera the default library was filmed with
         self.focal_px = float(focal_px) if focal_px is not None else render.focal_scale * render.width
         self._min_distance_m = render.min_distance_m
+        if camera_spacing_m == "visible":
+            camera_spacing_m = render.max_distance_m
+        if camera_spacing_m is not None and (
+            not isinstance(camera_spacing_m, numbers.Real) or isinstance(camera_spacing_m, bool)
+            or not render.min_distance_m < float(camera_spacing_m) <= 1e4
+        ):
+            raise ConfigError(
+                f"replay camera_spacing_m = {camera_spacing_m!r} must be None (one headland camera) or metres in "
+                f"({render.min_distance_m}, 10000]"
+            )
+        self.camera_spacing_m = None if camera_spacing_m is None else float(camera_spacing_m)
         self._streams: ReplayStreams | None = None
 
     @property
@@ -107,8 +126,12 @@ class ReplaySource:
         """How often streams jumped and fell back to another band or to the P/NP class, this episode."""
         return dict(self.counts)
 
+    def camera_distance(self, y_m: float) -> float:
+        """Metres from a picker ``y_m`` into her row to the camera that sees her (see the module docstring)."""
+        return y_m if self.camera_spacing_m is None else y_m % self.camera_spacing_m
+
     def _picker_band(self, i: int) -> int:
-        y = self._world.pickers[i].position.y
+        y = self.camera_distance(self._world.pickers[i].position.y)
         return int(height_band(expected_mor_height(np.array([y]), self.focal_px, self._min_distance_m))[0])
 
     def _choose_pool(self, i: int, key: int) -> Pool:

@@ -138,23 +138,48 @@ def test_missing_sub_activity_falls_back_to_its_class_and_is_counted() -> None:
     assert source.episode_stats()["replay_class_fallbacks"] >= 1
 
 
-def test_replay_draws_from_the_pickers_distance_band() -> None:
-    """Near-camera frames (MOR > 100 px) for a picker at the row head, far frames (< 40 px) for one 30 m down."""
+def _banded_streams() -> ReplayStreams:
+    """Picking frames filmed near (MOR 150 px) and far (20 px) from the camera, plus a few idle frames."""
     picking = ACTIVITY_CODES[Activity.PICKING]
     gt_act = np.full(60, picking, np.int8)
-    near = ReplayStreams.from_streams([(np.ones(30, np.int8), np.ones(30, np.int8), gt_act[:30], np.full(30, 150.0)),
+    return ReplayStreams.from_streams([(np.ones(30, np.int8), np.ones(30, np.int8), gt_act[:30], np.full(30, 150.0)),
                                        (np.ones(30, np.int8), np.zeros(30, np.int8), gt_act[30:], np.full(30, 20.0)),
                                        (np.zeros(5, np.int8), np.zeros(5, np.int8), _codes(*["idle"] * 5),
                                         np.full(5, 60.0))])
+
+
+def _bands_shown(streams: ReplayStreams, rows_y: tuple[float, float], **kwargs) -> tuple[np.ndarray, ReplaySource]:
     world = World(ScenarioConfig.preset("paper"), np.random.default_rng(0))
-    world.pickers[0].position = world.pickers[0].position._replace(y=3.0)
-    world.pickers[1].position = world.pickers[1].position._replace(y=30.0)
-    source = ReplaySource(near, settle_frames=0)
+    for picker, y in zip(world.pickers, rows_y, strict=False):
+        picker.position = picker.position._replace(y=y)
+    source = ReplaySource(streams, settle_frames=0, **kwargs)
     source.reset(world, np.random.default_rng(0))
-    source.observe(np.full((2, 2), picking, np.int8))
-    bands = near.band[source.last_positions]
+    source.observe(np.full((2, 2), ACTIVITY_CODES[Activity.PICKING], np.int8))
+    return streams.band[source.last_positions], source
+
+
+def test_replay_draws_from_the_pickers_distance_band() -> None:
+    """Near-camera frames (MOR > 100 px) for a picker 3 m from her camera, far frames (< 40 px) for one 24 m away."""
+    streams = _banded_streams()
+    bands, source = _bands_shown(streams, (3.0, 24.0))
     assert (bands[0] == 2).all() and (bands[1] == 0).all()
     assert source.episode_stats()["replay_band_fallbacks"] == 0
+
+
+def test_replay_measures_distance_from_the_camera_behind_the_picker() -> None:
+    """Cameras every 25 m by default: 30 m down the row is 5 m from the second camera (near); with one headland
+    camera (``camera_spacing_m=None``) the same picker is far away."""
+    streams = _banded_streams()
+    bands, source = _bands_shown(streams, (3.0, 30.0))
+    assert source.camera_spacing_m == 25.0 and (bands[1] == 2).all()
+    bands, source = _bands_shown(streams, (3.0, 30.0), camera_spacing_m=None)
+    assert source.camera_distance(30.0) == 30.0 and (bands[1] == 0).all()
+
+
+@pytest.mark.parametrize("bad", [0.0, 2.0, -5.0, "far", True, float("nan")])
+def test_replay_rejects_a_bad_camera_spacing(bad) -> None:
+    with pytest.raises(ConfigError, match="camera_spacing_m"):
+        ReplaySource(_banded_streams(), camera_spacing_m=bad)
 
 
 def test_replay_exposes_the_librarys_sub_activity_probabilities(tiny_library) -> None:
