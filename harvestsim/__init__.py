@@ -20,6 +20,7 @@ __version__ = "0.1.0"
 
 ENV_ID = "harvestsim/TrayDispatch-v0"
 ENV_ENTRY_POINT = "envs.tray_dispatch:TrayDispatchEnv"
+VECTOR_ENTRY_POINT = "envs.vector:TrayDispatchVectorEnv"  # gym.make_vec(..., vectorization_mode="vector_entry_point")
 
 
 def register_env() -> None:
@@ -27,7 +28,7 @@ def register_env() -> None:
     import gymnasium
 
     if ENV_ID not in gymnasium.registry:
-        gymnasium.register(id=ENV_ID, entry_point=ENV_ENTRY_POINT)
+        gymnasium.register(id=ENV_ID, entry_point=ENV_ENTRY_POINT, vector_entry_point=VECTOR_ENTRY_POINT)
 
 
 class _RegisterAfterGymnasium(importlib.abc.MetaPathFinder):

@@ -1,0 +1,62 @@
+"""Per-env random streams for the numba kernels: one SplitMix64 counter per (env, stream), so env i's draws do not
+depend on how many envs run beside it or in what order the threads step them."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_MIX1 = np.uint64(0xBF58476D1CE4E5B9)
+_MIX2 = np.uint64(0x94D049BB133111EB)
+_S30, _S27, _S31, _S11 = np.uint64(30), np.uint64(27), np.uint64(31), np.uint64(11)
+_INV53 = 1.0 / 9007199254740992.0  # 2 ** -53
+NEVER = 1 << 62  # "no change in this run" (a geometric run with success probability 0)
+
+
+def seed_states(seeds: list[int], streams: int) -> np.ndarray:
+    """(len(seeds), streams) uint64 start states: env i's from ``SeedSequence(seeds[i])`` alone."""
+    return np.stack([np.random.SeedSequence(int(s)).generate_state(streams, np.uint64) for s in seeds])
+
+
+@njit(cache=True, inline="always")
+def next_u64(state: np.ndarray, k: int) -> np.uint64:
+    s = state[k] + _GOLDEN
+    state[k] = s
+    z = s
+    z = (z ^ (z >> _S30)) * _MIX1
+    z = (z ^ (z >> _S27)) * _MIX2
+    return z ^ (z >> _S31)
+
+
+@njit(cache=True, inline="always")
+def uniform(state: np.ndarray, k: int) -> float:
+    """A float in [0, 1) with 53 random bits."""
+    return float(next_u64(state, k) >> _S11) * _INV53
+
+
+@njit(cache=True)
+def normal(state: np.ndarray, k: int, mean: float, std: float) -> float:
+    """Box-Muller (one of the pair; simplicity over speed: fill times are drawn once per tray)."""
+    u1 = 1.0 - uniform(state, k)  # (0, 1]
+    u2 = uniform(state, k)
+    return mean + std * math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
+
+
+@njit(cache=True)
+def exponential(state: np.ndarray, k: int, scale: float) -> float:
+    return -math.log(1.0 - uniform(state, k)) * scale
+
+
+@njit(cache=True)
+def geometric(state: np.ndarray, k: int, log_stay: float) -> int:
+    """Run length L >= 1 with P(L = l) = stay^(l-1) (1 - stay), given log(stay) (-inf: stay = 0; 0: stay = 1)."""
+    if log_stay == 0.0:
+        return NEVER
+    if log_stay == -np.inf:
+        return 1
+    u = 1.0 - uniform(state, k)  # (0, 1]
+    n = math.floor(math.log(u) / log_stay)
+    return 1 + int(min(n, NEVER - 1))
