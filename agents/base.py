@@ -68,6 +68,10 @@ class Dispatcher(ABC):
         """Forget all per-env memory (call between episodes when not using ``episode_start``)."""
         self._memory.clear()
 
+    def seed_episode(self, seed: int) -> None:
+        """Called with the episode seed before each episode; agents with randomness of their own re-seed here."""
+        return None
+
     def new_memory(self) -> dict[str, Any]:
         return {}
 

@@ -16,9 +16,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from tqdm import tqdm
 
 from harvestsim.atomic import atomic_write_json, atomic_write_text, dumps_strict
+from harvestsim.parallel import SERIAL, Execution, run_jobs
 from harvestsim.world import ScenarioConfig, resolve_scenario, scenario_label, scenario_to_dict
 
 from .evaluation import (
@@ -26,11 +26,9 @@ from .evaluation import (
     EvaluationSpec,
     format_table,
     json_safe,
-    make_env,
-    run_episode,
     write_results,
 )
-from .registry import make_agent
+from .tasks import library_streams, play_episode
 
 DEFAULT_AGENTS = (
     "bfl:lexicographical",
@@ -143,10 +141,26 @@ def load_journal(path: Path) -> dict[str, dict[str, Any]]:
     return done
 
 
+def end_journal_line(path: Path) -> None:
+    """End a line cut short by an interruption, so the next row appended starts on a line of its own."""
+    if path.exists() and path.stat().st_size:
+        with path.open("rb") as fh:
+            fh.seek(-1, 2)
+            cut = fh.read(1) != b"\n"
+        if cut:
+            with path.open("a") as fh:
+                fh.write("\n")
+
+
 def run_benchmark(
-    spec: BenchmarkSpec, out_dir: Path, rates: dict[str, float] | None, progress: bool = True
+    spec: BenchmarkSpec,
+    out_dir: Path,
+    rates: dict[str, float] | None,
+    progress: bool = True,
+    execution: Execution = SERIAL,
 ) -> list[tuple[Condition, list[dict[str, Any]]]]:
-    """Run (or resume) every condition × seed; returns per condition its episode rows, in seed order."""
+    """Run (or resume) every condition × seed over ``execution`` (one job per episode); returns per condition its
+    episode rows, in seed order. Only this process writes the journal, one line per finished episode."""
     out_dir.mkdir(parents=True, exist_ok=True)
     journal = out_dir / "episodes.jsonl"
     config_path = out_dir / "config.json"
@@ -159,24 +173,20 @@ def run_benchmark(
     conditions = plan(spec, rates)
     seeds = [spec.seed + k for k in range(spec.seeds)]
     todo = [(c, s) for c in conditions for s in seeds if c.key(s) not in done]
-    envs: dict[tuple, Any] = {}
+    replay = next((c for c, _ in todo if c.obs == "replay"), None)
+    streams = library_streams("replay", dict(replay.obs_kwargs)) if replay is not None else None
+    jobs = [(spec.evaluation_spec(c, c.obs), s, streams if c.obs == "replay" else None) for c, s in todo]
+    end_journal_line(journal)
     with journal.open("a") as fh:
-        for cond, seed in tqdm(todo, desc="benchmark", unit="ep", disable=not progress):
-            env_key = (cond.agent, cond.obs, cond.obs_kwargs)
-            if env_key not in envs:
-                env = make_env(spec.evaluation_spec(cond, cond.obs))
-                envs = {env_key: (env, make_agent(cond.agent, env, seed=spec.seed))}  # keep one env alive
-            env, agent = envs[env_key]
-            metrics = run_episode(env, agent, seed)
-            row = {
-                "key": cond.key(seed),
-                "seed": seed,
-                "metrics": metrics,
-                "latencies": [round(x, 3) for x in env.world.latencies],
-            }
+
+        def record(k: int, episode: dict[str, Any]) -> None:
+            row = {"key": todo[k][0].key(todo[k][1]), **episode}
             fh.write(dumps_strict(row) + "\n")  # NaN metrics → null; load_journal reads them back as NaN
             fh.flush()
             done[row["key"]] = row
+
+        run_jobs(play_episode, jobs, desc="benchmark", progress=progress, unit="ep", backend=execution,
+                 on_result=record)
     return [(c, [done[c.key(s)] for s in seeds]) for c in conditions]
 
 

@@ -82,6 +82,8 @@ def run_episode(env: TrayDispatchEnv, agent: Any, seed: int) -> dict[str, float]
     obs, _ = env.reset(seed=seed)
     if hasattr(agent, "reset"):
         agent.reset()
+    if hasattr(agent, "seed_episode"):  # every episode seeded on its own: same result in any order, any worker
+        agent.seed_episode(seed)
     start = True
     while True:
         action, _ = agent.predict(obs, episode_start=np.array([start]), deterministic=True)
@@ -91,20 +93,25 @@ def run_episode(env: TrayDispatchEnv, agent: Any, seed: int) -> dict[str, float]
             return info["episode_metrics"]
 
 
-def evaluate(spec: EvaluationSpec, progress: bool = True) -> EvaluationResult:
-    """Run ``spec.episodes`` episodes with seeds ``seed, seed + 1, ...``."""
-    env = make_env(spec)
-    agent = make_agent(spec.agent, env, seed=spec.seed)
-    episodes = []
-    for k in tqdm(
-        range(spec.episodes),
-        desc=f"{spec.agent} on {scenario_label(spec.scenario)}/{spec.obs}",
-        disable=not progress,
-        unit="ep",
-        leave=False,
-    ):
-        episodes.append(run_episode(env, agent, spec.seed + k))
-    return EvaluationResult(spec, episodes)
+def evaluate(spec: EvaluationSpec, progress: bool = True, execution: Any = None) -> EvaluationResult:
+    """Run ``spec.episodes`` episodes with seeds ``seed, seed + 1, ...``; with a parallel ``execution``
+    (:class:`harvestsim.parallel.Execution`) one job per episode, replay streams shared through the backend."""
+    desc = f"{spec.agent} on {scenario_label(spec.scenario)}/{spec.obs}"
+    seeds = [spec.seed + k for k in range(spec.episodes)]
+    if execution is None or not execution.parallel:
+        env = make_env(spec)
+        agent = make_agent(spec.agent, env, seed=spec.seed)
+        episodes = [run_episode(env, agent, s) for s in tqdm(seeds, desc=desc, disable=not progress, unit="ep",
+                                                             leave=False)]
+        return EvaluationResult(spec, episodes)
+    from harvestsim.parallel import run_jobs
+
+    from .tasks import library_streams, play_episode
+
+    streams = library_streams(spec.obs, spec.obs_kwargs)
+    rows = run_jobs(play_episode, [(spec, s, streams) for s in seeds], desc=desc, progress=progress, unit="ep",
+                    backend=execution)
+    return EvaluationResult(spec, [r["metrics"] for r in rows])
 
 
 def write_results(results: Sequence[EvaluationResult], out_dir: Path) -> tuple[Path, Path]:

@@ -17,15 +17,15 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from tqdm import tqdm
 
 from harvestsim.atomic import atomic_write_json, atomic_write_text, dumps_strict
 from harvestsim.errors import UserInputError
+from harvestsim.parallel import SERIAL, Execution, run_jobs
 from harvestsim.world import ScenarioConfig, resolve_scenario, scenario_label, scenario_to_dict
 
-from .benchmark import load_journal
-from .evaluation import EvaluationSpec, json_safe, make_env, mean_ci, run_episode
-from .registry import make_agent
+from .benchmark import end_journal_line, load_journal
+from .evaluation import EvaluationSpec, json_safe, mean_ci
+from .tasks import library_streams, play_episode
 
 MANUAL = "no-robots"
 
@@ -129,8 +129,10 @@ def _npt_ratio(episodes: list[dict[str, Any]]) -> np.ndarray:
         return np.where(eff > 0, (1.0 - eff) / np.maximum(eff, 1e-12), math.inf)
 
 
-def run_robot_sweep(spec: RobotSweepSpec, out_dir: Path, progress: bool = True) -> RobotSweepResult:
-    """Run (or resume) every condition × seed, journaling episodes in ``out_dir/episodes.jsonl``."""
+def run_robot_sweep(spec: RobotSweepSpec, out_dir: Path, progress: bool = True, execution: Execution = SERIAL
+                    ) -> RobotSweepResult:
+    """Run (or resume) every condition × seed over ``execution`` (one job per episode), journaling episodes in
+    ``out_dir/episodes.jsonl`` as they finish (only this process writes it)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     journal = out_dir / "episodes.jsonl"
     config_path = out_dir / "config.json"
@@ -142,26 +144,25 @@ def run_robot_sweep(spec: RobotSweepSpec, out_dir: Path, progress: bool = True) 
     seeds = [spec.seed + k for k in range(spec.seeds)]
     key = lambda agent, robots, seed: json.dumps([agent, robots, seed])  # noqa: E731
     todo = [(a, r, s) for a, r in spec.conditions() for s in seeds if key(a, r, s) not in done]
-    label = scenario_label(spec.scenario)
-    current: tuple[tuple[str, int], Any, Any] | None = None
+    streams = library_streams(spec.obs, spec.obs_kwargs) if todo else None
+
+    def evaluation(agent: str, robots: int) -> EvaluationSpec:
+        return EvaluationSpec(agent=agent, scenario=spec.scenario_with(robots), obs=spec.obs,
+                              obs_kwargs=dict(spec.obs_kwargs), seed=spec.seed, episode_s=spec.episode_s,
+                              decision_interval_s=spec.decision_interval_s)
+
+    end_journal_line(journal)
     with journal.open("a") as fh:
-        for agent, robots, seed in tqdm(todo, desc=f"sweep-robots {label}", unit="ep", disable=not progress):
-            if current is None or current[0] != (agent, robots):
-                ev = EvaluationSpec(
-                    agent=agent,
-                    scenario=spec.scenario_with(robots),
-                    obs=spec.obs,
-                    obs_kwargs=dict(spec.obs_kwargs),
-                    episode_s=spec.episode_s,
-                    decision_interval_s=spec.decision_interval_s,
-                )
-                env = make_env(ev)
-                current = ((agent, robots), env, make_agent(agent, env, seed=spec.seed))
-            _, env, dispatcher = current
-            row = {"key": key(agent, robots, seed), "metrics": run_episode(env, dispatcher, seed)}
+
+        def record(k: int, episode: dict[str, Any]) -> None:
+            row = {"key": key(*todo[k]), "metrics": episode["metrics"]}
             fh.write(dumps_strict(row) + "\n")
             fh.flush()
             done[row["key"]] = row
+
+        run_jobs(play_episode, [(evaluation(a, r), s, streams) for a, r, s in todo],
+                 desc=f"sweep-robots {scenario_label(spec.scenario)}", progress=progress, unit="ep",
+                 backend=execution, on_result=record)
     episodes = {
         (a, r): [_nan_for_none(done[key(a, r, s)]["metrics"]) for s in seeds] for a, r in spec.conditions()
     }

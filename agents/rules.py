@@ -76,7 +76,12 @@ class RandomDispatcher(Dispatcher):
 
     def __init__(self, env: Any, seed: int = 0) -> None:
         super().__init__(env)
+        self.base_seed = seed
         self.rng = np.random.default_rng(seed)
+
+    def seed_episode(self, seed: int) -> None:
+        """A stream of its own per episode seed, so an episode's orders do not depend on which ran before it."""
+        self.rng = np.random.default_rng([self.base_seed, seed])
 
     @classmethod
     def create(cls, env: Any, seed: int = 0, arg: str | None = None, **options: Any) -> RandomDispatcher:

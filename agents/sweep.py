@@ -4,18 +4,19 @@ from __future__ import annotations
 
 import csv
 import io
+import warnings
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
 from harvestsim.atomic import atomic_write_json, atomic_write_text
 from harvestsim.errors import UserInputError
+from harvestsim.parallel import SERIAL, Execution, run_jobs
 from harvestsim.world import ScenarioConfig
 
-from .evaluation import EvaluationSpec, make_env, run_episode
-from .registry import make_agent
+from .evaluation import EvaluationSpec
+from .tasks import play_episodes
 
 
 def parse_grid(text: str, name: str) -> tuple[float, ...]:
@@ -55,26 +56,46 @@ class SweepResult:
     efficiency: np.ndarray
 
 
-def run_sweep(spec: SweepSpec, progress: bool = True) -> SweepResult:
+def cell_specs(spec: SweepSpec) -> list[tuple[int, int, EvaluationSpec]]:
+    """Every grid cell ``(i, j)`` with the evaluation spec of its confusion rates."""
+    cells = []
+    for i, sens in enumerate(spec.sensitivities):
+        for j, spc in enumerate(spec.specificities):
+            kwargs = {"sensitivity": sens, "specificity": spc, "persistence": spec.persistence}
+            ev = EvaluationSpec(agent=spec.agent, scenario=spec.scenario, obs="confusion", obs_kwargs=kwargs,
+                                seed=spec.seed, episode_s=spec.episode_s)
+            cells.append((i, j, ev))
+    return cells
+
+
+def sweep_cell(ev: EvaluationSpec, seeds: tuple[int, ...]) -> tuple[float, float, float]:
+    """One cell (a job): mean latency, false dispatches and efficiency over ``seeds``."""
+    runs = [e["metrics"] for e in play_episodes(ev, seeds)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # a cell where no tray was collected: NaN latency
+        latency = float(np.nanmean([r["latency_mean_s"] for r in runs]))
+    return (latency, float(np.mean([r["false_dispatches"] for r in runs])),
+            float(np.mean([r["picker_efficiency"] for r in runs])))
+
+
+def assemble(spec: SweepSpec, cells: list[tuple[int, int, EvaluationSpec]],
+             values: list[tuple[float, float, float]]) -> SweepResult:
+    """The grids from the cells' results (``values[k]`` belongs to ``cells[k]``)."""
     shape = (len(spec.sensitivities), len(spec.specificities))
-    latency, false, eff = np.full(shape, np.nan), np.full(shape, np.nan), np.full(shape, np.nan)
-    cells = [(i, j) for i in range(shape[0]) for j in range(shape[1])]
-    for i, j in tqdm(cells, desc=f"sweep {spec.agent}", unit="cell", disable=not progress):
-        kwargs = {
-            "sensitivity": spec.sensitivities[i],
-            "specificity": spec.specificities[j],
-            "persistence": spec.persistence,
-        }
-        ev = EvaluationSpec(
-            agent=spec.agent, scenario=spec.scenario, obs="confusion", obs_kwargs=kwargs, episode_s=spec.episode_s
-        )
-        env = make_env(ev)
-        agent = make_agent(spec.agent, env, seed=spec.seed)
-        runs = [run_episode(env, agent, spec.seed + k) for k in range(spec.seeds)]
-        latency[i, j] = np.nanmean([r["latency_mean_s"] for r in runs])
-        false[i, j] = np.mean([r["false_dispatches"] for r in runs])
-        eff[i, j] = np.mean([r["picker_efficiency"] for r in runs])
-    return SweepResult(spec, latency, false, eff)
+    grids = [np.full(shape, np.nan) for _ in range(3)]
+    for (i, j, _), cell in zip(cells, values, strict=True):
+        for grid, value in zip(grids, cell, strict=True):
+            grid[i, j] = value
+    return SweepResult(spec, *grids)
+
+
+def run_sweep(spec: SweepSpec, progress: bool = True, execution: Execution = SERIAL) -> SweepResult:
+    """Every cell as one job over ``execution`` (each cell's seeds run in order inside its job)."""
+    cells = cell_specs(spec)
+    seeds = tuple(spec.seed + k for k in range(spec.seeds))
+    values = run_jobs(sweep_cell, [(ev, seeds) for _, _, ev in cells], desc=f"sweep {spec.agent}", progress=progress,
+                      unit="cell", backend=execution)
+    return assemble(spec, cells, values)
 
 
 def format_grid(result: SweepResult, values: np.ndarray, title: str, fmt: str = "{:.1f}") -> str:

@@ -19,7 +19,7 @@ from typing import Any
 from harvestsim.atomic import atomic_write_json
 from harvestsim.dataset import load_video
 from harvestsim.errors import DatasetError, UserInputError
-from harvestsim.parallel import default_jobs, run_jobs
+from harvestsim.parallel import Execution, default_jobs, run_jobs
 from harvestsim.world import ScenarioConfig
 
 from .calibration import Calibration, load_calibration
@@ -139,7 +139,8 @@ def _render_session(out: Path, minutes: float, seed: int) -> Path:
     return out / "session_00"
 
 
-def session_videos(spec: DefaultLibrarySpec, root: Path, progress: bool, jobs: int = 1) -> list[Path]:
+def session_videos(spec: DefaultLibrarySpec, root: Path, progress: bool, jobs: int = 1,
+                   execution: Execution | None = None) -> list[Path]:
     """Generate (or reuse) the synthetic sessions: two pickers filmed from their row head, one video each."""
     videos, todo = [], []
     videos_hash = _config_hash({"render": _render_hash(), "scenario": asdict(condensed_scenario())})
@@ -149,7 +150,8 @@ def session_videos(spec: DefaultLibrarySpec, root: Path, progress: bool, jobs: i
         if not _video_ok(out / "session_00"):
             todo.append((out, spec.minutes, seed))
         videos.append(out / "session_00")
-    run_jobs(_render_session, todo, jobs=jobs, desc="library sessions", progress=progress, unit="video")
+    run_jobs(_render_session, todo, desc="library sessions", progress=progress, unit="video",
+             backend=execution or Execution(jobs=max(1, jobs)))
     return videos
 
 
@@ -159,19 +161,22 @@ def ensure_default_library(
     progress: bool = True,
     name: str = "default",
     jobs: int | None = None,
+    execution: Execution | None = None,
 ) -> BuildReport:
     """Build (or reuse) the default library and its calibration; fast when everything is cached.
 
     ``jobs`` worker processes render and perceive the sessions (default: the available cores, at most 4);
-    every video is seeded on its own, so the library is the same whatever ``jobs`` is.
+    every video is seeded on its own, so the library is the same whatever ``jobs`` (or ``execution``: a backend
+    such as Ray, which then replaces ``jobs``) is.
     """
     spec = spec or DefaultLibrarySpec()
     jobs = default_jobs() if jobs is None else jobs
     base = cache_root(root)
     calibration = default_calibration(spec, base, progress)
-    videos = session_videos(spec, base, progress, jobs=jobs)
+    videos = session_videos(spec, base, progress, jobs=jobs, execution=execution)
     return build_library(
-        videos, calibration, detector=spec.detector, name=name, root=base, progress=progress, jobs=jobs
+        videos, calibration, detector=spec.detector, name=name, root=base, progress=progress, jobs=jobs,
+        execution=execution,
     )
 
 

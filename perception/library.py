@@ -30,7 +30,7 @@ from harvestsim.atomic import atomic_open, atomic_write_json
 from harvestsim.dataset import BACKGROUND_FILE, LABELS_FILE, MASKS_FILE, load_video
 from harvestsim.errors import UserInputError
 from harvestsim.names import check_plain_name, is_plain_name
-from harvestsim.parallel import run_jobs
+from harvestsim.parallel import Execution, run_jobs
 
 from .activity.default import classifier_fingerprint
 from .activity.scores import FlConfusion, fl_confusion
@@ -211,10 +211,12 @@ def build_library(
     perceive: Callable[[Path, str, PipelineConfig, Calibration], LibraryEntry] = _perceive_entry,
     jobs: int = 1,
     classifier: str | Path = "temporal",
+    execution: Execution | None = None,
 ) -> BuildReport:
     """Perceive every video not cached yet with ``detector`` (a spec, or a name for its defaults) over ``jobs``
     processes, and write the named manifest. FL comes from ``classifier``: ``temporal`` (the shipped window
-    classifier, default), a model path, or ``paper`` (the calibration's thresholds)."""
+    classifier, default), a model path, or ``paper`` (the calibration's thresholds). ``execution`` (a backend,
+    e.g. Ray) replaces ``jobs``; its workers write their entries into the cache themselves."""
     check_plain_name(name, "library name")  # before any video is perceived
     base = cache_root(root)
     cal = calibration if isinstance(calibration, Calibration) else load_calibration(calibration)
@@ -224,14 +226,15 @@ def build_library(
     keys = [entry_key(Path(v), config, cal, classifier) for v in videos]
     cached = {k: load_entry(base, k) for k in keys}
     todo = [(Path(v), k) for v, k in zip(videos, keys, strict=True) if cached[k] is None]
-    if jobs > 1 and perceive is _perceive_entry:  # worker processes save their entries themselves
+    execution = execution or Execution(jobs=max(1, jobs))
+    if execution.parallel and perceive is _perceive_entry:  # worker processes save their entries themselves
         run_jobs(
             _perceive_and_save,
             [(v, k, config, cal, base, classifier) for v, k in todo],
-            jobs=jobs,
             desc=f"library {name}",
             progress=progress,
             unit="video",
+            backend=execution,
         )
         for _, k in todo:
             cached[k] = load_entry(base, k)
@@ -243,7 +246,8 @@ def build_library(
             cached[key] = entry
     entries = [cached[k] for k in keys]
     if any(e is None for e in entries):  # pragma: no cover - a worker's entry vanished between save and load
-        raise UserInputError(f"library {name!r}: an entry could not be read back from {base}; build again")
+        raise UserInputError(f"library {name!r}: an entry could not be read back from {base} (on a cluster the "
+                             "cache must be on a filesystem every node shares); build again")
     hits, built = len(keys) - len(todo), len(todo)
     manifest = write_manifest(base, name, entries, config, cal, classifier)
     return BuildReport(name, tuple(entries), hits, built, manifest)

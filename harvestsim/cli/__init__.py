@@ -25,6 +25,7 @@ from . import reproduce_paper as _reproduce_paper
 from . import sweep_perception as _sweep_perception
 from . import sweep_robots as _sweep_robots
 from . import train as _train
+from . import tune as _tune
 
 # Sub-command modules, in the order `--help` lists them. Later issues append theirs here.
 _COMMANDS = [
@@ -39,6 +40,7 @@ _COMMANDS = [
     _generate,
     _import_cvat,
     _train,
+    _tune,
     _detector,
     _activity,
 ]

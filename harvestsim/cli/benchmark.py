@@ -8,6 +8,7 @@ from pathlib import Path
 from harvestsim.atomic import check_writable_dir
 from harvestsim.errors import UserInputError
 
+from .backend_options import add_backend_options, execution_from_args
 from .library import add_library_arguments
 from .options import (
     add_agent_option,
@@ -44,6 +45,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--name", default="benchmark", help="run name: results go to runs/<name>/")
     parser.add_argument("--out", type=Path, default=None, help="output directory (overrides runs/<name>)")
     add_library_arguments(parser)
+    add_backend_options(parser)
     parser.add_argument("--no-progress", action="store_true")
     add_scenario_overrides(parser)
     parser.set_defaults(handler=run)
@@ -84,6 +86,7 @@ def run(args: argparse.Namespace) -> int:
     validate_spec(EvaluationSpec(agent=agents[0], scenario=scenario, episode_s=args.shift_minutes * 60.0))
     out = args.out or Path("runs") / plain_name(args.name, "--name")
     check_writable_dir(out)  # before the library build and the episodes
+    execution = execution_from_args(args)  # Ray started or reached now: a bad address fails before the work
     progress = not args.no_progress
     rates = None
     if "replay" in sources or "confusion" in sources:
@@ -94,7 +97,8 @@ def run(args: argparse.Namespace) -> int:
             if shipped_serves(spec, args.cache_dir):  # nothing built, and the packaged streams fit: no build needed
                 print("replay library 'default': the streams shipped with the package (no build needed)")
             else:
-                ensure_default_library(spec, args.cache_dir, progress)
+                ensure_default_library(spec, args.cache_dir, progress,
+                                       execution=execution if execution.backend == "ray" else None)
         rates = perception_rates(args.library, args.cache_dir)
     spec = BenchmarkSpec(
         name=args.name,
@@ -108,7 +112,7 @@ def run(args: argparse.Namespace) -> int:
         cache_dir=str(args.cache_dir) if args.cache_dir else None,
         ladder=() if args.no_ladder else BenchmarkSpec.ladder,
     )
-    rows = run_benchmark(spec, out, rates, progress=progress)
+    rows = run_benchmark(spec, out, rates, progress=progress, execution=execution)
     paths = write_outputs(spec, rows, rates, out)
     print(
         f"benchmark {args.name!r}: {scenario.name}, {args.seeds} seeds, {args.shift_minutes:g}-minute shifts; "

@@ -8,6 +8,7 @@ from pathlib import Path
 from harvestsim.atomic import check_writable_dir
 from harvestsim.errors import UserInputError
 
+from .backend_options import add_backend_options, execution_from_args
 from .library import add_library_arguments
 from .options import (
     add_agent_option,
@@ -99,14 +100,15 @@ def validate_spec(spec) -> None:
         config(**spec.obs_kwargs)
 
 
-def prepare_observations(args: argparse.Namespace) -> None:
+def prepare_observations(args: argparse.Namespace, execution=None) -> None:
     """For a source that replays the default clip library, build that library (with ``--detector``/``--weights``)
-    first when it is missing."""
+    first when it is missing (on Ray when ``execution`` is the ray backend)."""
     if reads_library(args.obs) and args.library == "default":
         from perception.default_library import DefaultLibrarySpec, ensure_default_library
 
         spec = DefaultLibrarySpec(detector=detector_spec(args))
-        ensure_default_library(spec, args.cache_dir, not args.no_progress)
+        ray = execution if execution is not None and execution.backend == "ray" else None
+        ensure_default_library(spec, args.cache_dir, not args.no_progress, execution=ray)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -118,6 +120,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_agent_option(parser)
     add_scenario_arguments(parser)
     parser.add_argument("--out", type=Path, default=None, help="output directory (default runs/evaluate-...)")
+    add_backend_options(parser)
     add_scenario_overrides(parser)
     parser.set_defaults(handler=run)
 
@@ -144,8 +147,9 @@ def run(args: argparse.Namespace) -> int:
     validate_spec(spec)
     out = args.out or Path("runs") / f"evaluate-{agent_slug(args.agent)}-{scenario_slug(scenario)}-{args.obs}"
     check_writable_dir(out)  # before any episode runs: a bad --out must not cost the work
-    prepare_observations(args)
-    result = evaluate(spec, progress=not args.no_progress)
+    execution = execution_from_args(args)
+    prepare_observations(args, execution)
+    result = evaluate(spec, progress=not args.no_progress, execution=execution)
     csv_path, json_path = write_results([result], out)
     print(
         f"{args.agent} on {scenario.name} with {args.obs} observations, {args.episodes} episodes "

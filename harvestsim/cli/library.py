@@ -10,6 +10,7 @@ from pathlib import Path
 from harvestsim.atomic import check_writable_dir, check_writable_file
 from harvestsim.errors import UserInputError
 
+from .backend_options import add_backend_options, execution_from_args
 from .options import add_detector_options, detector_spec, library_name, positive_int
 
 
@@ -53,6 +54,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                             "(the calibration's thresholds) or a model from `harvestsim activity train`; the "
                             "default library always uses temporal")
     build.add_argument("--jobs", type=positive_int, default=None, help="worker processes (default: cores, at most 4)")
+    add_backend_options(build, jobs=False)
     build.add_argument("--no-progress", action="store_true")
     build.set_defaults(handler=run_build)
     info = lib_sub.add_parser("info", help="list the cached libraries", description="List cached clip libraries.")
@@ -87,13 +89,15 @@ def run_build(args: argparse.Namespace) -> int:
     check_writable_dir(cache_root(args.cache_dir))  # the cache the library is written to, before any video
     if args.jobs is not None and args.jobs < 1:
         raise UserInputError(f"--jobs must be >= 1 (got {args.jobs})")
+    execution = execution_from_args(args, default=default_jobs())
     if args.videos is None:
         if args.calibration is not None:
             raise UserInputError("--calibration applies to --videos; the default library brings its own")
         if args.classifier != "temporal":
             raise UserInputError("--classifier applies to --videos; the default library uses the temporal one")
         report = ensure_default_library(
-            DefaultLibrarySpec(detector=detector), args.cache_dir, progress, name=args.library, jobs=args.jobs
+            DefaultLibrarySpec(detector=detector), args.cache_dir, progress, name=args.library, jobs=args.jobs,
+            execution=execution,
         )
     else:
         if not args.videos.is_dir():
@@ -108,7 +112,7 @@ def run_build(args: argparse.Namespace) -> int:
             print("note: no --calibration given; using the synthetic paper-preset calibration")
         report = build_library(
             videos, calibration, detector=detector, name=args.library, root=args.cache_dir, progress=progress,
-            jobs=default_jobs() if args.jobs is None else args.jobs, classifier=args.classifier,
+            classifier=args.classifier, execution=execution,
         )
     frames = sum(e.n_frames for e in report.entries)
     print(

@@ -8,6 +8,7 @@ from pathlib import Path
 from harvestsim.atomic import check_writable_dir
 from harvestsim.errors import UserInputError
 
+from .backend_options import add_backend_options, execution_from_args
 from .options import (
     add_agent_option,
     add_scenario_option,
@@ -40,6 +41,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         help="replay library whose rates are marked (if built)")
     parser.add_argument("--cache-dir", type=Path, default=None)
     parser.add_argument("--out", type=Path, default=None, help="output directory (default runs/sweep-<agent>)")
+    add_backend_options(parser)
     parser.add_argument("--no-progress", action="store_true")
     add_scenario_overrides(parser)
     parser.set_defaults(handler=run)
@@ -67,11 +69,12 @@ def run(args: argparse.Namespace) -> int:
     )
     out = args.out or Path("runs") / f"sweep-{agent_slug(args.agent)}"
     check_writable_dir(out)  # before the grid runs
+    execution = execution_from_args(args)
     try:
         rates = perception_rates(args.library, args.cache_dir)
     except UserInputError:
         rates = None
-    result = run_sweep(spec, progress=not args.no_progress)
+    result = run_sweep(spec, progress=not args.no_progress, execution=execution)
     paths = write_sweep(result, out, rates)
     print(format_grid(result, result.latency, "mean tray-collection latency (s)"))
     print()

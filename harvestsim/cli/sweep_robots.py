@@ -8,6 +8,7 @@ from pathlib import Path
 from harvestsim.atomic import check_writable_dir
 from harvestsim.errors import UserInputError
 
+from .backend_options import add_backend_options, execution_from_args
 from .evaluate import add_rate_options, obs_kwargs_from, prepare_observations, validate_spec
 from .library import add_library_arguments
 from .options import add_obs_option, add_scenario_option, non_negative_int, positive_float, positive_int
@@ -37,6 +38,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         help="seconds between dispatch decisions")
     parser.add_argument("--out", type=Path, default=None, help="output folder (default runs/sweep-robots-SCENARIO)")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    add_backend_options(parser)
     add_scenario_overrides(parser, robots=False)
     add_library_arguments(parser)
     parser.set_defaults(handler=run)
@@ -79,8 +81,9 @@ def run(args: argparse.Namespace) -> int:
                                      decision_interval_s=spec.decision_interval_s))
     out = args.out or Path("runs") / f"sweep-robots-{scenario_slug(scenario)}"
     check_writable_dir(out)  # before the library build and the sweep
-    prepare_observations(args)
-    result = run_robot_sweep(spec, out, progress=not args.no_progress)
+    execution = execution_from_args(args)
+    prepare_observations(args, execution)
+    result = run_robot_sweep(spec, out, progress=not args.no_progress, execution=execution)
     paths = write_robot_sweep(result, out)
     print(f"{scenario.name}: {result.n_pickers} pickers, {args.obs} observations, {args.seeds} seeds of "
           f"{args.shift_minutes:g} min; mean ± 95% CI; NPT change per tray against no robots")

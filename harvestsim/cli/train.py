@@ -17,6 +17,7 @@ from .options import (
     positive_int,
 )
 from .scenario_options import add_scenario_overrides, scenario_changed, scenario_from_args
+from .train_extras import add_train_extras, config_from_file, run_seeds
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -65,6 +66,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     add_library_arguments(parser)  # replay / live observations: which clip library
+    add_train_extras(parser)  # --config FILE, --seeds K, --backend / --ray-address / --jobs
     add_scenario_overrides(parser)
     parser.set_defaults(handler=run)
 
@@ -98,8 +100,12 @@ def run(args: argparse.Namespace) -> int:
         torch_threads=args.torch_threads,
         max_minutes=args.max_minutes,
     )
+    if args.config is not None:
+        cfg = config_from_file(args.config, cfg)
     check_writable_dir(args.out)  # before the library build and training
     prepare_observations(args)  # checks --obs; builds the default clip library for replay when missing
+    if args.seeds > 1 or args.backend != "process":
+        return run_seeds(args, cfg)
     result = train(cfg, args.out, resume=args.resume, progress=not args.no_progress)
     print(
         f"trained {cfg.algo} ({cfg.action_mode} actions) for {result.timesteps} steps "
