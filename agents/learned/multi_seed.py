@@ -54,7 +54,8 @@ def train_one(cfg: TrainConfig, run: str) -> dict[str, Any]:
         train(cfg, path, resume=state == "resume", progress=False, log=lambda _msg: None)
     progress = json.loads((path / "progress.json").read_text())
     last = progress["evaluations"][-1] if progress["evaluations"] else {}
-    return {"seed": cfg.seed, "run": str(path), "timesteps": last.get("timesteps"),
+    steps = last.get("timesteps")
+    return {"seed": cfg.seed, "run": str(path), "timesteps": None if steps is None else int(steps),
             "latency_mean_s": last.get("latency_mean_s"), "false_dispatches": last.get("false_dispatches"),
             "reused": state == "done"}
 

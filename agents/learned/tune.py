@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import shutil
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -69,8 +70,9 @@ def _param_space(spec: TuneSpec) -> dict[str, Any]:
     return out
 
 
-def _reporter(run: Path, eval_every: int) -> Any:
-    """An SB3 callback reporting each validation (read from the checkpoint just written) to Tune."""
+def _reporter(run: Path, eval_every: int, worst: float) -> Any:
+    """An SB3 callback reporting each validation (read from the checkpoint just written) to Tune; a validation
+    with no tray collected reports ``worst`` (the shift length: no latency can be longer)."""
     from ray import tune
     from stable_baselines3.common.callbacks import BaseCallback
 
@@ -88,7 +90,7 @@ def _reporter(run: Path, eval_every: int) -> Any:
                 state = json.loads((checkpoint / "state.json").read_text())
                 evaluation = state["history"]["evaluations"][-1]
                 latency = evaluation[METRIC]
-                tune.report({METRIC: math.inf if latency is None else latency,
+                tune.report({METRIC: worst if latency is None or not math.isfinite(latency) else latency,
                              "timesteps": evaluation["timesteps"]},
                             checkpoint=tune.Checkpoint.from_directory(str(checkpoint)))
             return True
@@ -110,7 +112,7 @@ def _trainable(params: dict[str, Any], base: dict[str, Any]) -> None:
             shutil.rmtree(run / "checkpoint", ignore_errors=True)
             shutil.copytree(folder, run / "checkpoint")
     train(cfg, run, resume=restored is not None, progress=False, log=lambda _msg: None,
-          callbacks=[_reporter(run, cfg.eval_every)])
+          callbacks=[_reporter(run, cfg.eval_every, cfg.episode_s)])
 
 
 def tune_ppo(base: TrainConfig, out: Path, spec: TuneSpec = TuneSpec(), progress: bool = True) -> dict[str, Any]:
@@ -125,6 +127,7 @@ def tune_ppo(base: TrainConfig, out: Path, spec: TuneSpec = TuneSpec(), progress
     validations = max(1, base.timesteps // base.eval_every)
     out = Path(out).resolve()
     out.mkdir(parents=True, exist_ok=True)
+    os.environ.setdefault("TUNE_WARN_EXCESSIVE_EXPERIMENT_CHECKPOINT_SYNC_THRESHOLD_S", "0")  # short trials: quiet
     scheduler = ASHAScheduler(time_attr="training_iteration", max_t=validations, grace_period=spec.grace_period,
                               reduction_factor=spec.reduction_factor)
     trainable = tune.with_parameters(_trainable, base=json.loads(base.to_json()))

@@ -7,7 +7,14 @@ from pathlib import Path
 
 from .evaluate import add_rate_options, obs_kwargs_from, prepare_observations
 from .library import add_library_arguments
-from .options import add_obs_option, add_scenario_option, non_negative_int, positive_float, positive_int
+from .options import (
+    add_obs_option,
+    add_scenario_option,
+    detector_spec,
+    non_negative_int,
+    positive_float,
+    positive_int,
+)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -40,6 +47,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.set_defaults(handler=run)
 
 
+def shipped_default(args: argparse.Namespace) -> bool:
+    """Whether replay can use the streams shipped with the package (no library build needed)."""
+    from perception.default_library import DefaultLibrarySpec, shipped_serves
+
+    return shipped_serves(DefaultLibrarySpec(detector=detector_spec(args)), args.cache_dir)
+
+
 def run(args: argparse.Namespace) -> int:
     from agents.learned.config import TrainConfig
     from agents.learned.tune import BEST_FILE, METRIC, tune_ppo
@@ -52,13 +66,15 @@ def run(args: argparse.Namespace) -> int:
     check_writable_dir(args.out)
     execution = Execution(backend="ray", jobs=args.jobs or default_jobs(), ray_address=args.ray_address)
     execution.check()  # start or reach Ray now: a bad address is one line
-    prepare_observations(args)
+    if not (args.obs == "replay" and args.library == "default" and shipped_default(args)):
+        prepare_observations(args)  # builds the default clip library when the shipped streams do not serve
     from agents.learned.tune import TuneSpec
 
     summary = tune_ppo(base, args.out, TuneSpec(trials=args.trials), progress=not args.no_progress)
     best = summary["best"]
     print(f"tune {args.algo} on {args.scenario}/{args.obs}: {len(summary['trials'])} trials, best validation "
-          f"latency {best[METRIC]:.1f} s with " + ", ".join(f"{k} = {v}" for k, v in best.items() if k != METRIC))
+          f"latency {best[METRIC]:.1f} s with " + ", ".join(f"{k} = {v:.3g}" if isinstance(v, float) else f"{k} = {v}"
+                                                           for k, v in best.items() if k != METRIC))
     print(f"wrote {args.out / BEST_FILE} (train it: harvestsim train --config {args.out / BEST_FILE} --out DIR), "
           f"{args.out / 'trials.csv'}; checkpoints in {summary['storage']}")
     return 0

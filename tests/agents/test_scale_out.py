@@ -175,3 +175,18 @@ def test_tune_saves_a_best_config_that_train_reads(ray_local, tmp_path: Path) ->
     assert cfg == replace(cfg, learning_rate=best["learning_rate"], n_steps=best["n_steps"], gamma=best["gamma"],
                           ent_coef=best["ent_coef"], net_arch=(best["net_size"],) * 2)
     assert (cfg.algo, cfg.scenario, cfg.obs, cfg.timesteps) == ("ppo", "paper", "oracle", 64)
+
+
+def test_train_seeds_writes_one_run_per_seed_and_reuses_finished_ones(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "runs"
+    command = ["train", "--algo", "ppo", "--obs", "oracle", "--scenario", "paper", "--timesteps", "32", "--n-steps",
+               "32", "--batch-size", "32", "--eval-every", "32", "--eval-episodes", "1", "--shift-minutes", "5",
+               "--seeds", "2", "--seed", "3", "--out", str(out), "--no-progress"]
+    assert main(command) == 0
+    summary = json.loads((out / "seeds.json").read_text())
+    assert [r["seed"] for r in summary["seeds"]] == [3, 4] and all(r["timesteps"] == 32 for r in summary["seeds"])
+    assert all((out / f"seed-{s}" / "model.zip").is_file() for s in (3, 4))
+    assert json.loads((out / "seed-4" / "config.json").read_text())["seed"] == 4
+    capsys.readouterr()
+    assert main(command) == 0  # rerun: both seeds are complete, nothing trains again
+    assert capsys.readouterr().out.count("(already trained)") == 2
