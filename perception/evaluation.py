@@ -126,5 +126,13 @@ def evaluate_all(calib: list[VideoPerception], test: list[VideoPerception], cali
     return out
 
 
-__all__ = ["PooledRows", "Score", "calibrate", "choose_rule", "evaluate_all", "label_with",
+def evaluate_activity_model(root: str | Path, config: PipelineConfig, model, progress: bool = True,
+                            ) -> tuple[Score, list[VideoPerception]]:
+    """The window activity classifier (e.g. the shipped default) run in the pipeline on every video under ``root``:
+    it needs the pipeline's per-frame flow, posture and box features, not only the paper's descriptors."""
+    labelled = [run_pipeline(load_video(d), config, classifier=model, progress=progress) for d in find_videos(root)]
+    return score(labelled), labelled
+
+
+__all__ = ["PooledRows", "Score", "calibrate", "choose_rule", "evaluate_activity_model", "evaluate_all", "label_with",
            "perceive_directory", "pool", "score"]

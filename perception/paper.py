@@ -10,9 +10,10 @@ import numpy as np
 
 from harvestsim.errors import DatasetError
 
+from .activity.default import load_activity_model
 from .attributes import attributes_of
 from .calibration import Calibration
-from .evaluation import Score, calibrate, choose_rule, evaluate_all, perceive_directory, pool
+from .evaluation import Score, calibrate, choose_rule, evaluate_activity_model, evaluate_all, perceive_directory, pool
 from .pipeline import PipelineConfig
 from .report import figure_kde, figure_timelines, table_i, table_ii, table_iii, write_markdown
 
@@ -79,6 +80,8 @@ def reproduce_paper(out_dir: Path, data: Path | None = None, config: PipelineCon
     cal = calibrate(calib, form, rule, seed)
     cal_path = cal.save(out_dir / "calibration.json")
     evaluated = evaluate_all(calib, test, cal, seed)
+    # the shipped window classifier (the env's default perception), fitted on library-like sessions only
+    evaluated["activity"] = evaluate_activity_model(root / "mixed", cfg, load_activity_model(), progress)
     scores = {k: v[0] for k, v in evaluated.items()}
     rows = pool(calib)
     figs = (

@@ -27,7 +27,8 @@ PAPER_TABLE_III = {"proposed": (84.18, 89.06, 75.00), "i": (50.51, 90.23, 40.12)
                    "iii": (60.20, 82.72, 44.35)}
 LEARNED_TITLES = {"logreg": "Learned: logistic regression (all descriptors)",
                   "gboost": "Learned: gradient boosting (all descriptors)",
-                  "gru": "Learned: GRU over 8-frame windows (torch)"}
+                  "gru": "Learned: GRU over 8-frame windows (torch)",
+                  "activity": "Shipped activity model (temporal windows, sub-activities; never fitted on these clips)"}
 
 
 def _pct(x: float) -> str:

@@ -64,5 +64,8 @@ def test_reproduce_paper_report_on_tiny_dataset(tmp_path: Path, make_toy_video) 
         assert needle in text
     for fig in res.figures:
         assert fig.stat().st_size > 1000
-    assert set(res.scores) >= {"proposed", "i", "ii", "iii", "logreg", "gboost", "gru"}
+    assert set(res.scores) >= {"proposed", "i", "ii", "iii", "logreg", "gboost", "gru", "activity"}
     assert np.isfinite(res.scores["proposed"].fl.accuracy)
+    # the shipped activity model scores the same mixed frames the threshold rows score
+    assert res.scores["activity"].fl.n + res.scores["activity"].fl.n_missing == 2 * 12 * 2
+    assert "Shipped activity model" in text
