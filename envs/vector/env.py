@@ -30,7 +30,8 @@ class TrayDispatchVectorEnv(VectorEnv):
     ``oracle`` / ``confusion`` / ``replay``, ``obs_kwargs``, ``episode_s``, ``decision_interval_s``,
     ``distance_weight``, ``dict_observation``, ``activity_probabilities``; ``record_events`` and ``render_mode``
     only at their defaults), ``autoreset_mode`` (``NEXT_STEP`` default, or ``SAME_STEP``), ``copy`` (return fresh
-    observation arrays, default True) and ``num_threads`` (numba threads, default one per core).
+    observation arrays, default True), ``num_threads`` (numba threads, default one per core) and ``keep_labels``
+    (also keep each step's FL labels in ``state.labels``, with the true codes in ``state.codes``; off for speed).
 
     Seeding: ``reset(seed=s)`` gives world i the streams of seed ``s + i`` (a list gives each world its own), so a
     world's episodes do not depend on ``num_envs``; later autoresets continue each world's streams.
@@ -58,6 +59,7 @@ class TrayDispatchVectorEnv(VectorEnv):
         autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
         copy: bool = True,
         num_threads: int | None = None,
+        keep_labels: bool = False,
     ) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) or num_envs < 1:
             raise ConfigError(f"num_envs = {num_envs!r} must be a positive integer")
@@ -83,6 +85,7 @@ class TrayDispatchVectorEnv(VectorEnv):
         self.dict_observation, self.activity_probabilities = dict_observation, bool(activity_probabilities)
         self.num_envs = int(num_envs)
         self.copy = bool(copy)
+        self.keep_labels = bool(keep_labels)  # write every step's FL labels to state.labels (tests, diagnostics)
         self.metadata = {**self.metadata, "autoreset_mode": self.autoreset_mode}
         self.render_mode = None
         self.source = batched_source(ref.source, obs_kwargs, self.activity_probabilities)
@@ -140,8 +143,9 @@ class TrayDispatchVectorEnv(VectorEnv):
         st.ensure_latency_room(self.n_pickers * self.ticks_per_step)
         autoreset = self._autoreset if self.autoreset_mode is AutoresetMode.NEXT_STEP else self._no_reset
         step_worlds(acts, valid_shape, autoreset, st.pf, st.pi, st.rf, st.ri, st.wf, st.wi, st.win, st.lat, st.rng,
-                    st.labels, st.codes, st.activity, self.cfg, self.pcls, self.stations, *self._source_args,
-                    self._obs, self._rewards, self._terminated, self.activity_probabilities)
+                    st.labels, st.codes, st.activity, st.want, st.scratch, st.acc, self.cfg, self.pcls,
+                    self.stations, *self._source_args, self._obs, self._rewards, self._terminated,
+                    self.activity_probabilities, self.keep_labels)
         terminated = self._terminated.copy()
         rewards = self._rewards.copy()
         finished = np.flatnonzero(terminated)

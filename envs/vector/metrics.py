@@ -10,7 +10,7 @@ import numpy as np
 
 from harvestsim.world import EpisodeMetrics
 
-from .perceive_kernel import REPLAY
+from .source_kernel import REPLAY
 from .state import (
     BAND_FB,
     BUSY,

@@ -21,7 +21,7 @@ def seed_states(seeds: list[int], streams: int) -> np.ndarray:
     return np.stack([np.random.SeedSequence(int(s)).generate_state(streams, np.uint64) for s in seeds])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, _nrt=False, inline="always")
 def next_u64(state: np.ndarray, k: int) -> np.uint64:
     s = state[k] + _GOLDEN
     state[k] = s
@@ -31,13 +31,13 @@ def next_u64(state: np.ndarray, k: int) -> np.uint64:
     return z ^ (z >> _S31)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, _nrt=False, inline="always")
 def uniform(state: np.ndarray, k: int) -> float:
     """A float in [0, 1) with 53 random bits."""
     return float(next_u64(state, k) >> _S11) * _INV53
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def normal(state: np.ndarray, k: int, mean: float, std: float) -> float:
     """Box-Muller (one of the pair; simplicity over speed: fill times are drawn once per tray)."""
     u1 = 1.0 - uniform(state, k)  # (0, 1]
@@ -45,12 +45,12 @@ def normal(state: np.ndarray, k: int, mean: float, std: float) -> float:
     return mean + std * math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def exponential(state: np.ndarray, k: int, scale: float) -> float:
     return -math.log(1.0 - uniform(state, k)) * scale
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False, inline="always")
 def geometric(state: np.ndarray, k: int, log_stay: float) -> int:
     """Run length L >= 1 with P(L = l) = stay^(l-1) (1 - stay), given log(stay) (-inf: stay = 0; 0: stay = 1)."""
     if log_stay == 0.0:

@@ -17,7 +17,7 @@ from envs.replay import ReplaySource
 from harvestsim.errors import ConfigError
 from harvestsim.observations import PICKING_CODE, ConfusionSource, OracleSource, fl_probabilities, make_source
 
-from .perceive_kernel import (
+from .source_kernel import (
     CONFUSION,
     N_ACT,
     N_SP,
@@ -30,6 +30,7 @@ from .perceive_kernel import (
     S_LOG_STAY,
     S_MIN_DIST,
     S_SETTLE,
+    S_SPACING,
 )
 
 VECTOR_SOURCES = ("oracle", "confusion", "replay")
@@ -87,6 +88,7 @@ def replay_arrays(source: ReplaySource, with_proba: bool) -> BatchedSource:
     sp = np.zeros(N_SP)
     sp[S_SETTLE], sp[S_FOCAL], sp[S_MIN_DIST] = source.settle_frames, source.focal_px, source._min_distance_m
     sp[S_BY_ACTIVITY] = float(by_activity)
+    sp[S_SPACING] = source.camera_spacing_m or 0.0
     pools: list[np.ndarray] = [s.runs[0], s.runs[1]]  # pool 0/1: the P/NP classes
     n_keys = len(s.activity_runs) if by_activity else 2
     choose = np.zeros((n_keys, N_BANDS), np.int64)

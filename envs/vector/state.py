@@ -87,6 +87,9 @@ class VectorState:
     labels: np.ndarray  # (N, P, frames per step) int8 scratch: the step's FL labels
     codes: np.ndarray  # (N, P, ticks per step) int8 scratch: the step's true sub-activity codes
     activity: np.ndarray  # (N, P, 6) float32: perceived sub-activity distribution of the last step
+    want: np.ndarray  # (N, R) int64 scratch: the picker each robot's order names
+    scratch: np.ndarray  # (N, 2, 6) float32 scratch: probability sums
+    acc: np.ndarray  # (N, 12) int64 scratch: one picker's run accumulator (source_kernel.A_*)
 
     @classmethod
     def allocate(cls, n: int, n_pickers: int, n_robots: int, cfg: np.ndarray) -> VectorState:
@@ -98,7 +101,8 @@ class VectorState:
             win=np.zeros((n, n_pickers, window, 3), np.int32),
             lat=np.zeros((n, max(8, 4 * n_pickers))), rng=np.zeros((n, 2), np.uint64),
             labels=np.zeros((n, n_pickers, ticks * fpt), np.int8), codes=np.zeros((n, n_pickers, ticks), np.int8),
-            activity=np.zeros((n, n_pickers, 6), np.float32),
+            activity=np.zeros((n, n_pickers, 6), np.float32), want=np.zeros((n, n_robots), np.int64),
+            scratch=np.zeros((n, 2, 6), np.float32), acc=np.zeros((n, 12), np.int64),
         )
 
     def ensure_latency_room(self, per_step: int) -> None:

@@ -87,14 +87,14 @@ WORLD, SOURCE = 0, 1  # rng streams
 
 
 # ------------------------------------------------------------------------------------------------ geometry
-@njit(cache=True, inline="always")
+@njit(cache=True, _nrt=False, inline="always")
 def distance(ax: float, ay: float, bx: float, by: float) -> float:
     if abs(ax - bx) < GEO_EPS:
         return abs(ay - by)
     return ay + abs(ax - bx) + by
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def advance(x: float, y: float, tx: float, ty: float, step_m: float):
     """``FieldMap.advance``: (new x, new y, metres moved) towards (tx, ty) along the route."""
     left = step_m
@@ -122,7 +122,7 @@ def advance(x: float, y: float, tx: float, ty: float, step_m: float):
     return tx, move, moved + move
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def nearest_station(x: float, y: float, stations: np.ndarray) -> float:
     best, best_d = stations[0], distance(x, y, stations[0], 0.0)
     for k in range(1, stations.shape[0]):
@@ -132,7 +132,7 @@ def nearest_station(x: float, y: float, stations: np.ndarray) -> float:
     return best
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def at_station(x: float, y: float, stations: np.ndarray) -> bool:
     if y > EPS:
         return False
@@ -143,19 +143,19 @@ def at_station(x: float, y: float, stations: np.ndarray) -> bool:
 
 
 # ------------------------------------------------------------------------------------------------ draws
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def draw_fill_time(i: int, pcls: np.ndarray, cfg: np.ndarray, st: np.ndarray) -> float:
     mean, std = pcls[i, K_MEAN], pcls[i, K_STD]
     draw = normal(st, WORLD, mean, std) if std else mean
     return min(max(draw, 0.3 * mean), 3.0 * mean) * cfg[C_FILL_SCALE]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def draw_interval(rate_per_h: float, st: np.ndarray) -> float:
     return exponential(st, WORLD, 3600.0 / rate_per_h) if rate_per_h > 0 else math.inf
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, _nrt=False, inline="always")
 def activity_code(q: np.ndarray, p: np.ndarray, i: int) -> int:
     if q[i, STATE] == EXCHANGE and p[i, TIMER] <= p[i, DUR] / 2:
         return LOADING
@@ -163,7 +163,7 @@ def activity_code(q: np.ndarray, p: np.ndarray, i: int) -> int:
 
 
 # ------------------------------------------------------------------------------------------------ reset
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def reset_world(p, q, r, s, wf, wi, lat, st, cfg, pcls, stations) -> None:
     """``World.__init__``: mid-shift pickers (positions and tray fill from the world stream), robots at stations."""
     wf[TIME] = 0.0
@@ -200,7 +200,7 @@ def reset_world(p, q, r, s, wf, wi, lat, st, cfg, pcls, stations) -> None:
 
 
 # ------------------------------------------------------------------------------------------------ dispatch
-@njit(cache=True)
+@njit(cache=True, _nrt=False, inline="always")
 def can_dispatch(p, q, r, s, cfg, j: int, i: int) -> bool:
     st = s[j, RSTATE]
     if s[j, LOAD] >= cfg[C_CAP] or st not in (IDLE, TO_PICKER, TO_STATION):
@@ -211,7 +211,7 @@ def can_dispatch(p, q, r, s, cfg, j: int, i: int) -> bool:
     return q[i, ASSIGNED] == -1 or q[i, ASSIGNED] == j
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def go_home(r, s, j: int, stations) -> None:
     if at_station(r[j, RX], r[j, RY], stations):
         s[j, RSTATE] = IDLE
@@ -221,7 +221,7 @@ def go_home(r, s, j: int, stations) -> None:
         r[j, GOAL_Y] = 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def abandon(q, r, s, wi, j: int, stations) -> None:
     i = s[j, TARGET]
     if q[i, ASSIGNED] == j:
@@ -231,7 +231,7 @@ def abandon(q, r, s, wi, j: int, stations) -> None:
     go_home(r, s, j, stations)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def dispatch(p, q, r, s, wi, cfg, stations, j: int, i: int) -> None:
     if not can_dispatch(p, q, r, s, cfg, j, i):
         return
@@ -247,12 +247,13 @@ def dispatch(p, q, r, s, wi, cfg, stations, j: int, i: int) -> None:
     wi[DISPATCHES] += 1
 
 
-@njit(cache=True)
-def apply_action(p, q, r, s, wi, cfg, stations, action, invalid_idx: int, conflict_idx: int) -> None:
-    """``TrayDispatchEnv._apply``: checks against the state before any order, conflicts to the nearest robot."""
+@njit(cache=True, _nrt=False)
+def apply_action(p, q, r, s, wi, cfg, stations, action, want, invalid_idx: int, conflict_idx: int) -> None:
+    """``TrayDispatchEnv._apply``: checks against the state before any order, conflicts to the nearest robot
+    (``want``: scratch, one slot per robot)."""
     n_r, n_p = r.shape[0], p.shape[0]
-    want = np.full(n_r, -1, np.int64)
     for j in range(n_r):
+        want[j] = -1
         a = action[j]
         if a == 0:
             continue
@@ -284,47 +285,55 @@ def apply_action(p, q, r, s, wi, cfg, stations, action, invalid_idx: int, confli
 
 
 # ------------------------------------------------------------------------------------------------ tick
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def new_tray(p, i: int, t: float, pcls, cfg, st) -> None:
     p[i, FILL] = 0.0
     p[i, CAP] = draw_fill_time(i, pcls, cfg, st)
     p[i, LAST_COLL] = t
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, _nrt=False, inline="always")
 def start_timed(p, q, i: int, state: int, duration: float) -> None:
     q[i, STATE] = state
     p[i, TIMER] = duration
     p[i, DUR] = duration
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False, inline="always")
 def step_picker(p, q, wi, lat, st, cfg, pcls, stations, i: int, t: float, dt: float) -> None:
+    """``World._step_picker``: the PICKING branch here (most ticks), the other states in ``step_picker_other``."""
+    if q[i, STATE] != PICKING:
+        step_picker_other(p, q, wi, lat, st, cfg, pcls, stations, i, t, dt)
+        return
+    row_len = cfg[C_ROW_LEN]
+    p[i, PICKING_S] += dt
+    p[i, FILL] += dt
+    p[i, NEXT_WALK] -= dt
+    p[i, NEXT_BREAK] -= dt
+    y = p[i, PY] + q[i, DIRECTION] * (pcls[i, K_PICK_SPEED] * dt)
+    p[i, PY] = 0.0 if y < 0.0 else min(y, row_len)
+    if p[i, FILL] >= p[i, CAP] - EPS:
+        q[i, STATE] = TRAY_FULL
+        p[i, FULL_SINCE] = t
+        p[i, UNSERVED] = 0.0
+        q[i, TRAYS] += 1
+    elif (q[i, DIRECTION] > 0 and p[i, PY] >= row_len - EPS) or (q[i, DIRECTION] < 0 and p[i, PY] <= EPS):
+        q[i, DIRECTION] = -q[i, DIRECTION]
+        start_timed(p, q, i, TURNING, cfg[C_TURN])
+    elif p[i, NEXT_WALK] <= 0:
+        p[i, NEXT_WALK] = draw_interval(cfg[C_WALK_RATE], st)
+        start_timed(p, q, i, WALKING, cfg[C_WALK_DIST] / pcls[i, K_WALK_SPEED])
+    elif p[i, NEXT_BREAK] <= 0:
+        p[i, NEXT_BREAK] = draw_interval(cfg[C_BREAK_RATE], st)
+        jitter = 0.5 + uniform(st, WORLD)
+        start_timed(p, q, i, BREAK, cfg[C_BREAK_DUR] * jitter)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def step_picker_other(p, q, wi, lat, st, cfg, pcls, stations, i: int, t: float, dt: float) -> None:
     state = q[i, STATE]
     row_len = cfg[C_ROW_LEN]
-    if state == PICKING:
-        p[i, PICKING_S] += dt
-        p[i, FILL] += dt
-        p[i, NEXT_WALK] -= dt
-        p[i, NEXT_BREAK] -= dt
-        y = p[i, PY] + q[i, DIRECTION] * (pcls[i, K_PICK_SPEED] * dt)
-        p[i, PY] = 0.0 if y < 0.0 else min(y, row_len)
-        if p[i, FILL] >= p[i, CAP] - EPS:
-            q[i, STATE] = TRAY_FULL
-            p[i, FULL_SINCE] = t
-            p[i, UNSERVED] = 0.0
-            q[i, TRAYS] += 1
-        elif (q[i, DIRECTION] > 0 and p[i, PY] >= row_len - EPS) or (q[i, DIRECTION] < 0 and p[i, PY] <= EPS):
-            q[i, DIRECTION] = -q[i, DIRECTION]
-            start_timed(p, q, i, TURNING, cfg[C_TURN])
-        elif p[i, NEXT_WALK] <= 0:
-            p[i, NEXT_WALK] = draw_interval(cfg[C_WALK_RATE], st)
-            start_timed(p, q, i, WALKING, cfg[C_WALK_DIST] / pcls[i, K_WALK_SPEED])
-        elif p[i, NEXT_BREAK] <= 0:
-            p[i, NEXT_BREAK] = draw_interval(cfg[C_BREAK_RATE], st)
-            jitter = 0.5 + uniform(st, WORLD)
-            start_timed(p, q, i, BREAK, cfg[C_BREAK_DUR] * jitter)
-    elif state == TRAY_FULL:
+    if state == TRAY_FULL:
         if q[i, ASSIGNED] < 0:
             p[i, UNSERVED] += dt
             if p[i, UNSERVED] >= cfg[C_MANUAL_WAIT] - EPS:
@@ -365,7 +374,7 @@ def step_picker(p, q, wi, lat, st, cfg, pcls, stations, i: int, t: float, dt: fl
             q[i, STATE] = PICKING
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def finish_exchange(p, q, r, s, st, cfg, pcls, stations, j: int, t: float) -> None:
     i = s[j, TARGET]
     new_tray(p, i, t, pcls, cfg, st)
@@ -377,8 +386,9 @@ def finish_exchange(p, q, r, s, st, cfg, pcls, stations, j: int, t: float) -> No
     go_home(r, s, j, stations)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False, inline="always")
 def step_robot(p, q, r, s, wi, lat, st, cfg, pcls, stations, j: int, t: float, dt: float) -> None:
+    """``World._step_robot`` (``tick`` skips idle robots: nothing happens to them)."""
     state = s[j, RSTATE]
     if state != IDLE:
         r[j, BUSY] += dt
@@ -429,7 +439,7 @@ def step_robot(p, q, r, s, wi, lat, st, cfg, pcls, stations, j: int, t: float, d
             s[j, RSTATE] = IDLE
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False, inline="always")
 def tick(p, q, r, s, wf, wi, lat, st, cfg, pcls, stations) -> int:
     """``World.step``: pickers then robots; returns how many pickers wait for their tray's removal."""
     dt = cfg[C_DT]
@@ -438,7 +448,8 @@ def tick(p, q, r, s, wf, wi, lat, st, cfg, pcls, stations) -> int:
     for i in range(p.shape[0]):
         step_picker(p, q, wi, lat, st, cfg, pcls, stations, i, t, dt)
     for j in range(r.shape[0]):
-        step_robot(p, q, r, s, wi, lat, st, cfg, pcls, stations, j, t, dt)
+        if s[j, RSTATE] != IDLE:
+            step_robot(p, q, r, s, wi, lat, st, cfg, pcls, stations, j, t, dt)
     waiting = 0
     for i in range(p.shape[0]):
         if q[i, STATE] == TRAY_FULL or q[i, STATE] == MANUAL_TRANSPORT:

@@ -154,7 +154,7 @@ def test_confusion_source_keeps_its_error_law() -> None:
     """Drawn per error run, the FL stream still has the model's long-run rates and per-frame persistence."""
     sens, spec, pers = 0.85, 0.7, 0.6
     env = TrayDispatchVectorEnv(32, scenario="polytunnel", obs_source="confusion", episode_s=3600.0,
-                                obs_kwargs=dict(sensitivity=sens, specificity=spec, persistence=pers))
+                                obs_kwargs=dict(sensitivity=sens, specificity=spec, persistence=pers), keep_labels=True)
     env.reset(seed=0)
     truths, labels = [], []
     for _ in range(60):
