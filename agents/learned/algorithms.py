@@ -20,6 +20,7 @@ class Algorithm:
     class_name: str
     action_modes: tuple[str, ...]  # the first is the default
     maskable: bool = False
+    recurrent: bool = False
 
     def sb3_class(self) -> Any:
         import importlib
@@ -34,6 +35,16 @@ ALGORITHMS: dict[str, Algorithm] = {
         "maskable-ppo", "sb3_contrib", "MaskablePPO", ("call", "residual", "dispatch"), maskable=True
     ),
     "dqn": Algorithm("dqn", "stable_baselines3", "DQN", ("discrete",)),
+    # An LSTM actor-critic (sb3-contrib): perception is partially observable, memory may help.
+    "recurrent-ppo": Algorithm(
+        "recurrent-ppo", "sb3_contrib", "RecurrentPPO", ("call", "residual", "dispatch"), recurrent=True
+    ),
+}
+# How training steps its envs (``--vector``): the first is the default.
+VECTOR_BACKENDS: dict[str, str] = {
+    "native": "TrayDispatchVectorEnv: all envs as arrays in this process (envs.vector), through an SB3 adapter",
+    "sb3": "SB3 SubprocVecEnv (n_envs > 1) or DummyVecEnv of single envs",
+    "sync": "gymnasium SyncVectorEnv of single envs through the SB3 adapter (the native path's reference)",
 }
 MODEL_FILE = "model.zip"
 NORMALISER_FILE = "vecnormalize.pkl"

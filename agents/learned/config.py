@@ -9,12 +9,13 @@ from harvestsim.atomic import dumps_strict
 from harvestsim.errors import ConfigError
 from harvestsim.world import resolve_scenario
 
-from .algorithms import ALGORITHMS, algorithm
+from .algorithms import ALGORITHMS, VECTOR_BACKENDS, algorithm
 
 # Seeds: training episodes start from TRAIN_SEED_BASE + 1000 * seed + env rank; periodic (validation)
 # evaluation uses eval_seed, eval_seed + 1, ...; `harvestsim evaluate` tests on seeds 0, 1, ... — all disjoint.
 TRAIN_SEED_BASE = 1_000_000
 POLICIES = ("auto", "mlp", "per-picker")
+NATIVE_SOURCES = ("oracle", "confusion", "replay")  # the observation sources envs.vector batches
 FEATURES = ("fill", "none")
 
 
@@ -30,6 +31,7 @@ class TrainConfig:
     timesteps: int = 200_000
     seed: int = 0
     n_envs: int = 1
+    vector: str = "native"  # how the n_envs are stepped: VECTOR_BACKENDS (native, sb3, sync)
     episode_s: float = 3600.0
     decision_interval_s: float = 5.0
     distance_weight: float = 0.01
@@ -62,6 +64,13 @@ class TrainConfig:
                 f"TrainConfig.action = {self.action!r} is not usable with {self.algo} "
                 f"(allowed: {', '.join(algo.action_modes)})"
             )
+        if self.vector not in VECTOR_BACKENDS:
+            raise ConfigError(f"TrainConfig.vector = {self.vector!r} (allowed: {', '.join(VECTOR_BACKENDS)})")
+        if self.vector == "native" and self.obs not in NATIVE_SOURCES:
+            raise ConfigError(
+                f"TrainConfig.obs = {self.obs!r} has no native vector env (it batches {', '.join(NATIVE_SOURCES)}): "
+                "train it with vector 'sb3' or 'sync'"
+            )
         resolve_scenario(self.scenario)
         from harvestsim.observations import available_sources
 
@@ -69,7 +78,7 @@ class TrainConfig:
             raise ConfigError(f"TrainConfig.obs = {self.obs!r} (allowed: {', '.join(available_sources())})")
         ranges = {
             "timesteps": (1, 10**9),
-            "n_envs": (1, 64),
+            "n_envs": (1, 64 if self.vector == "sb3" else 4096),  # sb3: one process per env
             "n_steps": (2, 100_000),
             "batch_size": (2, 100_000),
             "n_epochs": (1, 100),
@@ -148,6 +157,7 @@ class TrainConfig:
         if unknown:
             raise ConfigError(f"training config has unknown fields: {', '.join(unknown)}")
         data = dict(data)
+        data.setdefault("vector", "sb3")  # runs saved before the native vector env stepped SB3's vec envs
         if "net_arch" in data:
             data["net_arch"] = tuple(data["net_arch"])
         return cls(**data)

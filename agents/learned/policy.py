@@ -85,6 +85,7 @@ class LearnedDispatcher(Dispatcher):
         self.normaliser = normaliser
         self.features = features
         self._estimators: dict[int, FillEstimator] = {}
+        self._lstm_state: Any = None  # recurrent policies: the LSTM state between predict() calls
         expected = (self.layout.size + (len(FILL_FEATURES) * self.n_pickers if features == "fill" else 0),)
         if model.observation_space.shape != expected:
             raise UserInputError(
@@ -129,6 +130,7 @@ class LearnedDispatcher(Dispatcher):
     def reset(self) -> None:
         super().reset()
         self._estimators.clear()
+        self._lstm_state = None
 
     def policy_observation(self, rows: np.ndarray, episode_start: np.ndarray | None = None) -> np.ndarray:
         """Raw env observations (n, layout.size) → what the model saw in training (features, normalisation)."""
@@ -164,7 +166,14 @@ class LearnedDispatcher(Dispatcher):
                     raise ValueError("pass action_masks for a batch of observations from several envs")
                 action_masks = self.adapter.action_masks()[None, :]
             kwargs["action_masks"] = np.asarray(action_masks, dtype=bool).reshape(len(rows), -1)
-        actions, _ = self.model.predict(policy_obs, deterministic=deterministic, **kwargs)
+        if self.algo.recurrent:
+            starts = episode_starts(episode_start, len(rows))
+            if self._lstm_state is not None and self._lstm_state[0].shape[1] != len(rows):
+                self._lstm_state = None  # another batch size: start afresh
+            kwargs = {"state": self._lstm_state, "episode_start": starts}
+            actions, self._lstm_state = self.model.predict(policy_obs, deterministic=deterministic, **kwargs)
+        else:
+            actions, _ = self.model.predict(policy_obs, deterministic=deterministic, **kwargs)
         actions = np.asarray(actions).reshape(len(rows), -1)
         orders = np.stack([self.adapter.to_env(a, row) for a, row in zip(actions, rows, strict=True)])
         return (orders if batched else orders[0]), state
@@ -175,7 +184,11 @@ class LearnedDispatcher(Dispatcher):
         """The model's own action (in its action mode) for one raw observation, before translation to orders."""
         obs = np.asarray(observation, dtype=np.float32)[None, :]
         policy_obs = self.policy_observation(obs, np.array([episode_start]))
-        kwargs = {"action_masks": self.adapter.action_masks()[None, :]} if self.algo.maskable else {}
+        kwargs: dict[str, Any] = {"action_masks": self.adapter.action_masks()[None, :]} if self.algo.maskable else {}
+        if self.algo.recurrent:
+            kwargs = {"state": self._lstm_state, "episode_start": np.array([episode_start])}
+            action, self._lstm_state = self.model.predict(policy_obs, deterministic=deterministic, **kwargs)
+            return np.asarray(action)[0]
         action, _ = self.model.predict(policy_obs, deterministic=deterministic, **kwargs)
         return np.asarray(action)[0]
 

@@ -60,9 +60,14 @@ def _env_factory(cfg: TrainConfig) -> Callable[[], Any]:
 
 
 def make_vec_env(cfg: TrainConfig) -> Any:
-    """VecMonitor over SubprocVecEnv (n_envs > 1) or DummyVecEnv, without normalisation."""
+    """VecMonitor over the run's envs (``cfg.vector``: native / sync through the SB3 adapter, or SB3's
+    SubprocVecEnv (n_envs > 1) / DummyVecEnv), without normalisation."""
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
 
+    if cfg.vector != "sb3":
+        from .vector_adapter import make_adapted_vector_env
+
+        return VecMonitor(make_adapted_vector_env(cfg))
     fns = [_env_factory(cfg) for _ in range(cfg.n_envs)]
     venv = SubprocVecEnv(fns) if cfg.n_envs > 1 else DummyVecEnv(fns)
     return VecMonitor(venv)
@@ -72,7 +77,7 @@ def build_model(cfg: TrainConfig, venv: Any, tensorboard_dir: Path | None) -> An
     """A fresh SB3 model for ``cfg.algo`` with the config's hyper-parameters (CPU)."""
     algo = algorithm(cfg.algo)
     policy_kwargs: dict[str, Any] = {"net_arch": list(cfg.net_arch)}
-    policy: Any = "MlpPolicy"
+    policy: Any = "MlpLstmPolicy" if algo.recurrent else "MlpPolicy"
     if cfg.policy_kind == "per-picker":
         from .nets import PerPickerPolicy
 
@@ -93,7 +98,7 @@ def build_model(cfg: TrainConfig, venv: Any, tensorboard_dir: Path | None) -> An
         "tensorboard_log": str(tensorboard_dir) if tensorboard_dir else None,
         "policy_kwargs": policy_kwargs,
     }
-    if cfg.algo in ("ppo", "maskable-ppo"):
+    if cfg.algo in ("ppo", "maskable-ppo", "recurrent-ppo"):
         extra = {
             "n_steps": cfg.n_steps,
             "batch_size": cfg.batch_size,

@@ -24,7 +24,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser(
         "train",
         help="train a learned dispatch policy (stable-baselines3)",
-        description="Train PPO / A2C / MaskablePPO / DQN on TrayDispatch; writes model.zip, vecnormalize.pkl, "
+        description="Train PPO / A2C / MaskablePPO / RecurrentPPO / DQN on TrayDispatch; writes model.zip, "
+        "vecnormalize.pkl, "
         "config.json, checkpoints, validation scores and a learning-curve PNG into --out. "
         "Score the result with `harvestsim evaluate --agent ALGO:OUT/model.zip`.",
     )
@@ -47,7 +48,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--seed", type=non_negative_int, default=0,
                         help="training seed (episodes use disjoint env seeds)")
     parser.add_argument("--out", type=Path, required=True, help="run directory, e.g. runs/NAME")
-    parser.add_argument("--n-envs", type=positive_int, default=1, help="parallel envs (SubprocVecEnv when > 1)")
+    parser.add_argument("--n-envs", type=positive_int, default=1,
+                        help="parallel envs (--vector sb3: SubprocVecEnv when > 1, at most 64; native: up to 4096)")
+    add_registry_option(parser, "--vector", "agents.learned.algorithms:VECTOR_BACKENDS",
+                        "how the envs are stepped", "native")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     parser.add_argument("--shift-minutes", type=positive_float, default=60.0,
                         help="episode length in simulated minutes")
@@ -88,6 +92,7 @@ def run(args: argparse.Namespace) -> int:
         timesteps=args.timesteps,
         seed=args.seed,
         n_envs=args.n_envs,
+        vector=args.vector,
         episode_s=args.shift_minutes * 60.0,
         learning_rate=args.learning_rate,
         n_steps=args.n_steps,
