@@ -64,8 +64,13 @@ def _flush(acc, labels, keep: bool) -> None:
         for f in range(take):
             labels[out + f] = v
     acc[A_OUT] = out + take
-    for _ in range(min(take, 5)):
-        _push(acc, v)
+    if take >= 5 and v >= 0:  # five equal votes: the BFL is that label, whatever came before
+        acc[A_BFL] = v
+        for h in range(4):
+            acc[A_H + h] = v
+    else:
+        for _ in range(min(take, 5)):
+            _push(acc, v)
     acc[A_PEND_N] = 0
 
 
