@@ -1,0 +1,225 @@
+"""Learned dispatch on ``replay`` observations with the native vector env vs the rule-based dispatchers (issue 14.4).
+
+    python -m benchmarks.learned_vector                      # rules, 5 native seeds x 3 min, old path: ~24 min
+    python -m benchmarks.learned_vector --seeds 3            # the same with 3 seeds: ~15 min
+    python -m benchmarks.learned_vector --parts long,recurrent --long-minutes 10   # longer run, RecurrentPPO
+    python -m benchmarks.learned_vector --parts rules,native --seeds 1 --minutes 1   # a 2-minute smoke run
+
+Parts (``--parts``, comma-separated): ``rules`` (BFL, predictive, call button, no robots, oracle dispatcher on the
+test seeds), ``native`` (``--seeds`` training runs on ``TrayDispatchVectorEnv``, ``--n-envs`` worlds, ``--minutes``
+wall each), ``sb3`` (the old path: SB3 SubprocVecEnv, ``--n-envs 2``, same budget, one seed), ``long`` (one native
+run of ``--long-minutes``), ``recurrent`` (RecurrentPPO on the native env, ``--minutes``). Every policy is scored
+by ``agents.evaluate`` on the single env (test seeds 0, 1, ...; training and validation seeds are disjoint).
+Writes ``results.json`` + ``results.csv`` to ``--out`` and the learning curves (training-episode mean latency vs
+wall-clock seconds, old and new path) to ``docs/img/learning_curves_vector.png``. The machine's cores may be
+shared: the numbers are wall-clock.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+
+from agents import EvaluationSpec, evaluate
+from agents.learned.config import TrainConfig
+from agents.learned.training import train
+from harvestsim.atomic import atomic_save_figure, atomic_write_json, atomic_write_text, check_writable_dir
+
+RULES = ("bfl", "predictive", "call", "no-robots", "oracle")
+PERCEPTION_RULES = ("bfl", "predictive")  # rules that see only the perceived (replay) observations
+CURVES = Path("docs/img/learning_curves_vector.png")
+
+
+class WallClockCurve(BaseCallback):
+    """Records (wall seconds since start, timesteps, mean latency, return) for every finished training episode."""
+
+    def __init__(self) -> None:
+        super().__init__(verbose=0)
+        self.t0 = time.perf_counter()
+        self.rows: list[dict[str, float]] = []
+
+    def _on_training_start(self) -> None:
+        self.t0 = time.perf_counter()
+
+    def _on_step(self) -> bool:
+        for info in self.locals.get("infos", ()):
+            if "episode" in info:
+                latency = info.get("episode_metrics", {}).get("latency_mean_s", math.nan)
+                self.rows.append({"wall_s": time.perf_counter() - self.t0, "timesteps": int(self.num_timesteps),
+                                  "latency_mean_s": float(latency), "return": float(info["episode"]["r"])})
+        return True
+
+
+def ci95(values: list[float]) -> tuple[float, float]:
+    """Mean and 95 % CI half-width (Student t) of finite values."""
+    from scipy import stats
+
+    arr = np.array([v for v in values if math.isfinite(v)], dtype=float)
+    if arr.size == 0:
+        return math.nan, math.nan
+    if arr.size == 1:
+        return float(arr[0]), math.nan
+    half = stats.t.ppf(0.975, arr.size - 1) * arr.std(ddof=1) / math.sqrt(arr.size)
+    return float(arr.mean()), float(half)
+
+
+def score(agent: str, episodes: int) -> list[float]:
+    """Per-episode mean latency of ``agent`` on polytunnel / replay, test seeds 0 .. episodes - 1."""
+    spec = EvaluationSpec(agent=agent, scenario="polytunnel", obs="replay", episodes=episodes, seed=0)
+    return [float(e["latency_mean_s"]) for e in evaluate(spec, progress=False).episodes]
+
+
+def base_config(args: argparse.Namespace) -> TrainConfig:
+    return TrainConfig(
+        algo=args.algo, scenario="polytunnel", obs="replay", n_envs=args.n_envs, vector="native",
+        timesteps=10**8, max_minutes=args.minutes, n_steps=args.n_steps, batch_size=args.batch_size,
+        n_epochs=args.n_epochs, learning_rate=args.learning_rate, ent_coef=args.ent_coef,
+        eval_every=10**8, checkpoint_every=10**8, eval_episodes=1, torch_threads=args.torch_threads,
+    )
+
+
+def run(name: str, cfg: TrainConfig, out: Path, episodes: int) -> dict[str, Any]:
+    """Train ``cfg`` into ``out / name`` with a wall-clock curve, then score the final policy on the test seeds."""
+    curve = WallClockCurve()
+    result = train(cfg, out / name, progress=False, log=lambda _: None, callbacks=[curve])
+    latencies = score(f"{cfg.algo}:{result.model_path}", episodes)
+    mean, half = ci95(latencies)
+    row = {"run": name, "algo": cfg.algo, "vector": cfg.vector, "n_envs": cfg.n_envs, "seed": cfg.seed,
+           "timesteps": result.timesteps, "wall_s": round(result.wall_s, 1), "steps_per_s": result.steps_per_s,
+           "latency_mean_s": mean, "latency_ci95_s": half, "curve": curve.rows}
+    print(f"{name}: {result.timesteps} steps in {result.wall_s:.0f} s ({result.steps_per_s:.0f}/s), "
+          f"test latency {mean:.1f} ± {half:.1f} s", flush=True)
+    return row
+
+
+def plot_curves(runs: list[dict[str, Any]], rules: dict[str, Any], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(9, 5))
+    colours = {"native": "C0", "sb3": "C3"}
+    labelled: set[str] = set()
+    for r in runs:
+        rows = [c for c in r["curve"] if math.isfinite(c["latency_mean_s"])]
+        if not rows:
+            continue
+        steps = np.array([c["timesteps"] for c in rows])
+        batches = np.unique(steps)  # the envs finish their episodes together: one point per batch of them
+        t = np.array([np.mean([c["wall_s"] for c in rows if c["timesteps"] == b]) for b in batches])
+        lat = np.array([np.mean([c["latency_mean_s"] for c in rows if c["timesteps"] == b]) for b in batches])
+        k = max(1, min(8, len(lat) // 4))
+        smooth = np.convolve(lat, np.ones(k) / k, mode="valid")
+        kind = "recurrent" if r["algo"] == "recurrent-ppo" else r["vector"]
+        label = {"native": f"native vector env, {r['n_envs']} envs", "sb3": f"old path (SB3, {r['n_envs']} envs)",
+                 "recurrent": "RecurrentPPO, native"}[kind]
+        ax.plot(t[k - 1:], smooth, color=colours.get(kind, "C2"), alpha=0.8,
+                label=None if label in labelled else label)
+        labelled.add(label)
+    for i, name in enumerate(r for r in RULES if r in rules):
+        ax.axhline(rules[name]["latency_mean_s"], ls=("--", ":", "-.")[i % 3], color=f"C{i + 4}", lw=1.2,
+                   label=f"{name}: {rules[name]['latency_mean_s']:.0f} s (test seeds)")
+    ax.set(xlabel="wall-clock seconds of training", ylabel="mean tray-collection latency (s), training episodes",
+           title="PPO on polytunnel / replay observations: old vs native vector path")
+    ax.set_ylim(bottom=0)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    atomic_save_figure(fig, path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--parts", default="rules,native,sb3")
+    p.add_argument("--seeds", type=int, default=5)
+    p.add_argument("--minutes", type=float, default=3.0)
+    p.add_argument("--long-minutes", type=float, default=10.0)
+    p.add_argument("--episodes", type=int, default=10, help="test episodes per policy / rule")
+    p.add_argument("--algo", default="ppo")
+    p.add_argument("--n-envs", type=int, default=16)
+    p.add_argument("--n-steps", type=int, default=256)
+    p.add_argument("--batch-size", type=int, default=256)
+    p.add_argument("--n-epochs", type=int, default=10)
+    p.add_argument("--learning-rate", type=float, default=3e-4)
+    p.add_argument("--ent-coef", type=float, default=0.0)
+    p.add_argument("--torch-threads", type=int, default=1)
+    p.add_argument("--out", type=Path, default=Path("runs/learned_vector"))
+    p.add_argument("--curves", type=Path, default=CURVES)
+    p.add_argument("--replot", type=Path, help="only redraw the curves from a results.json of an earlier run")
+    args = p.parse_args(argv)
+    if args.replot:
+        saved = json.loads(args.replot.read_text())
+        plot_curves(saved["runs"], saved["rules"], args.curves)
+        print(f"curves: {args.curves}")
+        return 0
+    parts = set(args.parts.split(","))
+    check_writable_dir(args.out)
+    check_writable_dir(args.curves.parent)
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    out = args.out / stamp
+    results: dict[str, Any] = {"args": {k: str(v) for k, v in vars(args).items()}, "rules": {}, "runs": []}
+    if "rules" in parts:
+        for name in RULES:
+            mean, half = ci95(score(name, args.episodes))
+            results["rules"][name] = {"latency_mean_s": mean, "latency_ci95_s": half}
+            print(f"{name}: {mean:.1f} ± {half:.1f} s", flush=True)
+    cfg = base_config(args)
+    if "native" in parts:
+        for seed in range(args.seeds):
+            results["runs"].append(run(f"native-s{seed}", replace(cfg, seed=seed), out, args.episodes))
+    if "sb3" in parts:
+        old = replace(cfg, vector="sb3", n_envs=2, n_steps=512, batch_size=256, n_epochs=10, torch_threads=1)
+        results["runs"].append(run("sb3-s0", old, out, args.episodes))
+    if "long" in parts:
+        results["runs"].append(run("native-long-s0", replace(cfg, max_minutes=args.long_minutes), out, args.episodes))
+    if "recurrent" in parts:
+        rec = replace(cfg, algo="recurrent-ppo", policy="auto", n_epochs=2)
+        results["runs"].append(run("recurrent-s0", rec, out, args.episodes))
+    summarise(results)
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(out / "results.json", results, indent=1)
+    header = "run,algo,vector,n_envs,seed,timesteps,wall_s,steps_per_s,latency_mean_s,latency_ci95_s\n"
+    lines = [",".join(str(r[k]) for k in header.strip().split(",")) for r in results["runs"]]
+    atomic_write_text(out / "results.csv", header + "\n".join(lines) + "\n")
+    if any(r["vector"] == "sb3" for r in results["runs"]) or "native" in parts:
+        plot_curves(results["runs"], results["rules"], args.curves)
+        print(f"curves: {args.curves}")
+    print(f"results: {out / 'results.json'}")
+    return 0
+
+
+def summarise(results: dict[str, Any]) -> None:
+    """Seed mean ± CI of the native runs against the targets (25 % under the best perception rule; half the gap
+    from it to the oracle dispatcher with the longer run)."""
+    rules = results["rules"]
+    native = [r["latency_mean_s"] for r in results["runs"] if r["run"].startswith("native-s")]
+    if not native or not rules:
+        return
+    mean, half = ci95(native)
+    best = min(PERCEPTION_RULES, key=lambda k: rules[k]["latency_mean_s"])
+    rule, oracle = rules[best]["latency_mean_s"], rules["oracle"]["latency_mean_s"]
+    summary = {"native_seeds_latency_mean_s": mean, "native_seeds_ci95_s": half, "best_rule": best,
+               "best_rule_latency_s": rule, "improvement_vs_best_rule": 1.0 - mean / rule,
+               "target_25pct_met": mean <= 0.75 * rule, "half_gap_target_s": (rule + oracle) / 2}
+    long = [r for r in results["runs"] if r["run"].startswith("native-long")]
+    if long:
+        summary["long_latency_mean_s"] = long[0]["latency_mean_s"]
+        summary["half_gap_met"] = long[0]["latency_mean_s"] <= (rule + oracle) / 2
+    summary["half_gap_met_by_short_runs"] = mean <= (rule + oracle) / 2
+    results["summary"] = summary
+    print(f"native, {len(native)} seeds: {mean:.1f} ± {half:.1f} s vs {best} {rule:.1f} s "
+          f"({100 * summary['improvement_vs_best_rule']:.0f} % better; target 25 %: "
+          f"{'met' if summary['target_25pct_met'] else 'missed'})")
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
