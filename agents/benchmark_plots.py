@@ -73,7 +73,11 @@ def plot_latency_vs_accuracy(rows, rates: dict[str, float] | None, path: Path) -
     ax.set_xlabel("FL balanced accuracy ((sensitivity + specificity) / 2)")
     ax.set_ylabel("mean tray-collection latency (s)")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=8)
+    else:  # e.g. a benchmark of oracle observations only: say so instead of an empty, unexplained plot
+        ax.text(0.5, 0.5, "no replay or confusion runs in this benchmark", ha="center", va="center",
+                transform=ax.transAxes)
     return _save(fig, path)
 
 
