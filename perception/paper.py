@@ -72,7 +72,9 @@ def reproduce_paper(out_dir: Path, data: Path | None = None, config: PipelineCon
     out_dir = Path(out_dir)
     root = ensure_dataset(None if data is None else Path(data), out_dir, seed)
     calib = perceive_directory(root / "picking", cfg, progress) + perceive_directory(root / "unloading", cfg, progress)
-    test = perceive_directory(root / "mixed", cfg, progress)
+    # the mixed set is perceived once, with the shipped window classifier (the env's default perception, fitted on
+    # library-like sessions only); the threshold and learned rows relabel the same descriptors
+    activity_score, test = evaluate_activity_model(root / "mixed", cfg, load_activity_model(), progress)
     form = cfg.attribute_form
     validation = choose_rule(calib, form, seed)
     finite = {r: v for r, v in validation.items() if np.isfinite(v)}
@@ -80,8 +82,7 @@ def reproduce_paper(out_dir: Path, data: Path | None = None, config: PipelineCon
     cal = calibrate(calib, form, rule, seed)
     cal_path = cal.save(out_dir / "calibration.json")
     evaluated = evaluate_all(calib, test, cal, seed)
-    # the shipped window classifier (the env's default perception), fitted on library-like sessions only
-    evaluated["activity"] = evaluate_activity_model(root / "mixed", cfg, load_activity_model(), progress)
+    evaluated["activity"] = (activity_score, test)
     scores = {k: v[0] for k, v in evaluated.items()}
     rows = pool(calib)
     figs = (
