@@ -60,3 +60,46 @@ def geometric(state: np.ndarray, k: int, log_stay: float) -> int:
     u = 1.0 - uniform(state, k)  # (0, 1]
     n = math.floor(math.log(u) / log_stay)
     return 1 + int(min(n, NEVER - 1))
+
+
+class SplitMixGenerator:
+    """One kernel stream in plain Python with the ``numpy.random.Generator`` methods the world and the replay
+    source call, drawing exactly what the kernels draw (same bits, same transforms): fed these, the single env
+    replays a vector world step for step (``tests/envs/test_vector_streams.py``)."""
+
+    _MASK = (1 << 64) - 1
+
+    def __init__(self, state: int) -> None:
+        self.state = int(state)
+
+    def _uniform(self) -> float:
+        self.state = (self.state + int(_GOLDEN)) & self._MASK
+        z = self.state
+        z = ((z ^ (z >> 30)) * int(_MIX1)) & self._MASK
+        z = ((z ^ (z >> 27)) * int(_MIX2)) & self._MASK
+        return ((z ^ (z >> 31)) >> 11) * _INV53
+
+    def random(self, size: int | None = None) -> float | np.ndarray:
+        return self._uniform() if size is None else np.array([self._uniform() for _ in range(int(size))])
+
+    def uniform(self, low: float = 0.0, high: float = 1.0) -> float:
+        return low + (high - low) * self._uniform()
+
+    def normal(self, loc: float = 0.0, scale: float = 1.0) -> float:
+        u1 = 1.0 - self._uniform()
+        u2 = self._uniform()
+        return loc + scale * math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
+
+    def exponential(self, scale: float = 1.0) -> float:
+        return -math.log(1.0 - self._uniform()) * scale
+
+
+class VectorWorldStreams:
+    """Stand-in for a single env's ``np_random``: ``spawn(2)`` gives vector world ``seed``'s (world, source)
+    streams, which ``TrayDispatchEnv.reset()`` (no seed) hands to its world and observation source."""
+
+    def __init__(self, seed: int) -> None:
+        self.seed = int(seed)
+
+    def spawn(self, n: int) -> list[SplitMixGenerator]:
+        return [SplitMixGenerator(int(s)) for s in seed_states([self.seed], n)[0]]
