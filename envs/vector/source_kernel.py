@@ -46,7 +46,7 @@ def _push(acc, v: int) -> None:
     acc[A_H + 3] = v
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def _flush(acc, labels, keep: bool) -> None:
     """Account for the pending run: counts, P frames before the collection, BFL (min(length, 5) frames suffice:
     after 5 equal frames the window is all that label)."""
@@ -109,32 +109,41 @@ def oracle_pieces(codes, fpt: int, acc, labels, keep: bool, proba: bool, total) 
     return codes.shape[0] * fpt
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def confusion_pieces(codes, fpt: int, q, sp, st, acc, labels, keep: bool, proba: bool, total) -> int:
     """The Markov error model per error run: a state keeps for a geometric number of frames (its per-frame stay
-    probability is persistence + (1 - persistence) x P(redraw gives it)); a new class redraws from the marginal."""
-    for k in range(codes.shape[0]):
+    probability is persistence + (1 - persistence) x P(redraw gives it)); a new class redraws from the marginal.
+    Ticks of equal truth are taken as one segment (usually the whole step): the same draws as tick by tick."""
+    ticks = codes.shape[0]
+    run_left, err, last_truth = q[RUN_LEFT], q[ERR], q[LAST_TRUTH]  # locals: the stores into acc cannot alias them
+    k = 0
+    while k < ticks:
         truth = 1 if codes[k] == P_CODE else 0
-        if truth != q[LAST_TRUTH]:
-            q[RUN_LEFT] = -1  # a new class starts its errors from the marginal rate
-        need = fpt
+        k_end = k + 1
+        while k_end < ticks and (1 if codes[k_end] == P_CODE else 0) == truth:
+            k_end += 1
+        if truth != last_truth:
+            run_left = -1  # a new class starts its errors from the marginal rate
+        need = (k_end - k) * fpt
         while need > 0:
-            if q[RUN_LEFT] == -1:
+            if run_left == -1:
                 e = sp[S_E_P] if truth else sp[S_E_NP]
-                q[ERR] = 1 if uniform(st, SOURCE) < e else 0
-                q[RUN_LEFT] = geometric(st, SOURCE, sp[S_LOG_STAY + 2 * truth + q[ERR]])
-            elif q[RUN_LEFT] == 0:
-                q[ERR] = 1 - q[ERR]  # a run ends when the state changes
-                q[RUN_LEFT] = geometric(st, SOURCE, sp[S_LOG_STAY + 2 * truth + q[ERR]])
-            take = min(need, q[RUN_LEFT])
-            v = truth ^ q[ERR]
+                err = 1 if uniform(st, SOURCE) < e else 0
+                run_left = geometric(st, SOURCE, sp[S_LOG_STAY + 2 * truth + err])
+            elif run_left == 0:
+                err = 1 - err  # a run ends when the state changes
+                run_left = geometric(st, SOURCE, sp[S_LOG_STAY + 2 * truth + err])
+            take = min(need, run_left)
+            v = truth ^ err
             piece(acc, v, take, labels, keep)
             if proba:
                 _add_implied(total, v, take)
-            q[RUN_LEFT] -= take
+            run_left -= take
             need -= take
-        q[LAST_TRUTH] = truth
-    return codes.shape[0] * fpt
+        last_truth = truth
+        k = k_end
+    q[RUN_LEFT], q[ERR], q[LAST_TRUTH] = run_left, err, last_truth
+    return ticks * fpt
 
 
 @njit(cache=True, _nrt=False)
