@@ -24,8 +24,8 @@ def reset_one(e, pf, pi, rf, ri, wf, wi, win, lat, rng, activity, cfg, pcls, sta
 
 @njit(cache=True, _nrt=False)
 def step_one(e, actions, valid_shape, pf, pi, rf, ri, wf, wi, win, lat, rng, labels, codes, activity, want, scratch,
-             acc, cfg, pcls, stations, kind, sp, lib_fl, lib_proba, choose, fallback, pool_off, pool_start, pool_end,
-             pool_cum, obs, rewards, terminated, act_block, keep) -> None:
+             acc, cfg, pcls, stations, kind, sp, lib_fl, lib_next, lib_proba, choose, fallback, pool_off, pool_start,
+             pool_end, pool_cum, obs, rewards, terminated, act_block, keep) -> None:
     """``TrayDispatchEnv.step`` for world ``e`` (``keep``: also write the step's FL labels to ``labels``)."""
     p, q, r, s, w, c, st = pf[e], pi[e], rf[e], ri[e], wf[e], wi[e], rng[e]
     if valid_shape:
@@ -45,7 +45,8 @@ def step_one(e, actions, valid_shape, pf, pi, rf, ri, wf, wi, win, lat, rng, lab
             cod[i, k] = activity_code(q, p, i)
         waiting += tick(p, q, r, s, w, c, la, st, cfg, pcls, stations)
     observe_step(p, q, win[e], c, cod, labels[e], activity[e], scratch[e], acc[e], st, cfg, kind, sp, lib_fl,
-                 lib_proba, choose, fallback, pool_off, pool_start, pool_end, pool_cum, start_t, act_block, keep)
+                 lib_next, lib_proba, choose, fallback, pool_off, pool_start, pool_end, pool_cum, start_t, act_block,
+                 keep)
     end_dist = 0.0
     for j in range(r.shape[0]):
         end_dist += r[j, DIST]
@@ -64,8 +65,8 @@ def reset_worlds(which, pf, pi, rf, ri, wf, wi, win, lat, rng, activity, cfg, pc
 
 @njit(cache=True, parallel=True)
 def step_worlds(actions, valid_shape, autoreset, pf, pi, rf, ri, wf, wi, win, lat, rng, labels, codes, activity, want,
-                scratch, acc, cfg, pcls, stations, kind, sp, lib_fl, lib_proba, choose, fallback, pool_off, pool_start,
-                pool_end, pool_cum, obs, rewards, terminated, act_block, keep) -> None:
+                scratch, acc, cfg, pcls, stations, kind, sp, lib_fl, lib_next, lib_proba, choose, fallback, pool_off,
+                pool_start, pool_end, pool_cum, obs, rewards, terminated, act_block, keep) -> None:
     """One decision step of every world (worlds flagged in ``autoreset`` are reset instead, reward 0)."""
     for e in prange(pf.shape[0]):
         if autoreset[e]:
@@ -74,8 +75,8 @@ def step_worlds(actions, valid_shape, autoreset, pf, pi, rf, ri, wf, wi, win, la
             terminated[e] = False
         else:
             step_one(e, actions, valid_shape, pf, pi, rf, ri, wf, wi, win, lat, rng, labels, codes, activity, want,
-                     scratch, acc, cfg, pcls, stations, kind, sp, lib_fl, lib_proba, choose, fallback, pool_off,
-                     pool_start, pool_end, pool_cum, obs, rewards, terminated, act_block, keep)
+                     scratch, acc, cfg, pcls, stations, kind, sp, lib_fl, lib_next, lib_proba, choose, fallback,
+                     pool_off, pool_start, pool_end, pool_cum, obs, rewards, terminated, act_block, keep)
 
 
 def set_threads(n: int | None) -> None:

@@ -167,8 +167,8 @@ def write_observation(obs, p, q, r, s, win, activity, time_s: float, cfg, act_bl
 
 
 @njit(cache=True, _nrt=False)
-def observe_step(p, q, win, wi, codes, labels, activity, scratch, acc, st, cfg, kind: int, sp, lib_fl, lib_proba,
-                 choose, fallback, pool_off, pool_start, pool_end, pool_cum, start_t: float, act_block: bool,
+def observe_step(p, q, win, wi, codes, labels, activity, scratch, acc, st, cfg, kind: int, sp, lib_fl, lib_next,
+                 lib_proba, choose, fallback, pool_off, pool_start, pool_end, pool_cum, start_t: float, act_block: bool,
                  keep: bool) -> None:
     """The step's FL labels for every picker from the source, then the perception update (``scratch``: (2, 6),
     ``acc``: the run accumulator; ``keep`` also writes the labels into ``labels`` for inspection)."""
@@ -185,8 +185,8 @@ def observe_step(p, q, win, wi, codes, labels, activity, scratch, acc, st, cfg, 
         elif kind == CONFUSION:
             seen = confusion_pieces(codes[i], fpt, q[i], sp, st, acc, lab, keep, act_block, total)
         else:
-            seen = replay_pieces(codes[i], fpt, q[i], p[i, PY], wi, st, sp, lib_fl, lib_proba, choose, fallback,
-                                 pool_off, pool_start, pool_end, pool_cum, acc, lab, keep, act_block, total)
+            seen = replay_pieces(codes[i], fpt, q[i], p[i, PY], wi, st, sp, lib_fl, lib_next, lib_proba, choose,
+                                 fallback, pool_off, pool_start, pool_end, pool_cum, acc, lab, keep, act_block, total)
             if not act_block:
                 seen = 0
         _flush(acc, lab, keep)

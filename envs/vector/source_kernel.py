@@ -175,8 +175,8 @@ def replay_jump(q, p_y: float, wi, st, sp, key: int, settle: bool, choose, fallb
     wi[JUMPS] += 1
 
 
-@njit(cache=True, _nrt=False)
-def replay_pieces(codes, fpt: int, q, p_y: float, wi, st, sp, lib_fl, lib_proba, choose, fallback, pool_off,
+@njit(cache=True, _nrt=False, inline="always")
+def replay_pieces(codes, fpt: int, q, p_y: float, wi, st, sp, lib_fl, lib_next, lib_proba, choose, fallback, pool_off,
                   pool_start, pool_end, pool_cum, acc, labels, keep: bool, proba: bool, total) -> int:
     """``ReplaySource.observe`` for one picker: contiguous library runs per sub-activity segment; frames seen."""
     by_activity = sp[S_BY_ACTIVITY] > 0
@@ -192,9 +192,12 @@ def replay_pieces(codes, fpt: int, q, p_y: float, wi, st, sp, lib_fl, lib_proba,
         need = (k_end - k) * fpt
         while need > 0:
             take = min(need, q[END] - q[POS])
+            pos, stop = q[POS], q[POS] + take
+            while pos < stop:  # one piece per run of equal labels (piece merges equal labels anyway)
+                nxt = min(lib_next[pos], stop)
+                piece(acc, lib_fl[pos], nxt - pos, labels, keep)
+                pos = nxt
             pos = q[POS]
-            for f in range(take):
-                piece(acc, lib_fl[pos + f], 1, labels, keep)
             if proba:
                 for f in range(take):
                     if not math.isnan(lib_proba[pos + f, 0]):

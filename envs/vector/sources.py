@@ -45,6 +45,7 @@ class BatchedSource:
     kind: int
     sp: np.ndarray  # (N_SP,) float64
     lib_fl: np.ndarray  # (M,) int8 library FL labels (replay), else a 1-frame dummy
+    lib_next: np.ndarray  # (M,) int64 first frame after m with another label (M at the end): replay reads per run
     lib_proba: np.ndarray  # (M, 6) float32 perceived distribution per library frame, NaN rows unseen
     choose: np.ndarray  # (keys, 3 bands) int64 pool per (sub-activity or class, picker band)
     fallback: np.ndarray  # (keys, 3) int64: 0 none, 1 band fallback, 2 class fallback
@@ -54,8 +55,8 @@ class BatchedSource:
     pool_cum: np.ndarray  # cumulative run lengths per pool (float64), for length-weighted draws
 
     def kernel_args(self) -> tuple:
-        return (self.kind, self.sp, self.lib_fl, self.lib_proba, self.choose, self.fallback, self.pool_off,
-                self.pool_start, self.pool_end, self.pool_cum)
+        return (self.kind, self.sp, self.lib_fl, self.lib_next, self.lib_proba, self.choose, self.fallback,
+                self.pool_off, self.pool_start, self.pool_end, self.pool_cum)
 
 
 def _log_stay(stay: float) -> float:
@@ -64,7 +65,7 @@ def _log_stay(stay: float) -> float:
 
 def _empty(name: str, kind: int, sp: np.ndarray) -> BatchedSource:
     one = np.zeros(1, np.int64)
-    return BatchedSource(name, kind, sp, np.zeros(1, np.int8), np.zeros((1, N_ACT), np.float32),
+    return BatchedSource(name, kind, sp, np.zeros(1, np.int8), np.ones(1, np.int64), np.zeros((1, N_ACT), np.float32),
                          np.zeros((1, N_BANDS), np.int64), np.zeros((1, N_BANDS), np.int64), np.zeros(2, np.int64),
                          one, one, np.ones(1))
 
@@ -118,8 +119,16 @@ def replay_arrays(source: ReplaySource, with_proba: bool) -> BatchedSource:
         proba = np.where(np.isfinite(proba).all(axis=-1, keepdims=True), proba, implied).astype(np.float32)
     else:
         proba = np.zeros((1, N_ACT), np.float32)
-    return BatchedSource("replay", REPLAY, sp, np.ascontiguousarray(s.fl, np.int8), proba, choose, fallback,
-                         pool_off, runs_all[:, 0].copy(), runs_all[:, 1].copy(), cum_all)
+    fl = np.ascontiguousarray(s.fl, np.int8)
+    return BatchedSource("replay", REPLAY, sp, fl, next_change(fl), proba, choose, fallback, pool_off,
+                         runs_all[:, 0].copy(), runs_all[:, 1].copy(), cum_all)
+
+
+def next_change(fl: np.ndarray) -> np.ndarray:
+    """Per frame m, the first frame after m whose label differs (len(fl) when none): label runs in O(1) each."""
+    edges = np.flatnonzero(fl[1:] != fl[:-1]) + 1
+    ends = np.append(edges, len(fl)).astype(np.int64)
+    return ends[np.searchsorted(edges, np.arange(len(fl)), side="right")]
 
 
 def batched_source(obs_source: Any, obs_kwargs: dict[str, Any] | None, with_proba: bool) -> BatchedSource:

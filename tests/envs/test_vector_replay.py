@@ -64,3 +64,11 @@ def test_replay_episode_metrics_and_perception_match_the_single_env(tiny_library
         assert set(info["episode_metrics"]) == {k for k in metrics if not k.startswith("_")}
     single_rates = _rates(np.concatenate(s_codes, axis=1), np.concatenate(s_labels, axis=1))
     assert np.abs(vec_rates - single_rates).max() < 0.05, (vec_rates, single_rates)
+
+
+def test_next_change_marks_the_end_of_every_label_run() -> None:
+    from envs.vector.sources import next_change
+
+    assert next_change(np.array([1, 1, 0, -1, -1, -1, 1], np.int8)).tolist() == [2, 2, 3, 6, 6, 6, 7]
+    assert next_change(np.array([0], np.int8)).tolist() == [1]
+    assert next_change(np.zeros(0, np.int8)).tolist() == []
