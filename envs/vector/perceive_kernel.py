@@ -117,7 +117,7 @@ def clip01(v: float) -> np.float32:
     return np.float32(0.0) if x < 0 else (np.float32(1.0) if x > 1 else x)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def write_observation(obs, p, q, r, s, win, activity, time_s: float, cfg, act_block: bool) -> None:
     """``TrayDispatchEnv._observation`` into one row (float64 features rounded to float32, clipped to [0, 1])."""
     n_p, n_r = p.shape[0], r.shape[0]
@@ -166,7 +166,7 @@ def write_observation(obs, p, q, r, s, win, activity, time_s: float, cfg, act_bl
                 obs[k + 1 + i * N_ACT + a] = clip01(activity[i, a])
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def observe_step(p, q, win, wi, codes, labels, activity, scratch, acc, st, cfg, kind: int, sp, lib_fl, lib_next,
                  lib_proba, choose, fallback, pool_off, pool_start, pool_end, pool_cum, start_t: float, act_block: bool,
                  keep: bool) -> None:

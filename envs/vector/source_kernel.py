@@ -97,7 +97,7 @@ def _add_implied(total, v: int, n: int) -> None:
                     total[a] += np.float32(0.2)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def oracle_pieces(codes, fpt: int, acc, labels, keep: bool, proba: bool, total) -> int:
     """FL = truth; returns the frames with a detection (all). Proba: the true sub-activity, one-hot."""
     for k in range(codes.shape[0]):

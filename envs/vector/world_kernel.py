@@ -247,7 +247,7 @@ def dispatch(p, q, r, s, wi, cfg, stations, j: int, i: int) -> None:
     wi[DISPATCHES] += 1
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def apply_action(p, q, r, s, wi, cfg, stations, action, want, invalid_idx: int, conflict_idx: int) -> None:
     """``TrayDispatchEnv._apply``: checks against the state before any order, conflicts to the nearest robot
     (``want``: scratch, one slot per robot)."""
