@@ -1,9 +1,11 @@
 """Native vector env throughput and fidelity: CartPole-v1, our single env and TrayDispatchVectorEnv at several N,
-plus 200-episode two-sample tests that the vector env's dynamics match the single env's.
+plus two-sample tests (200 single-env vs 2000 vector-env episodes) that the vector env's dynamics match the single
+env's.
 
 Run: ``.venv/bin/python -m benchmarks.vector_env`` (not a timed test; minutes). Targets (issue 14, 2 cores):
 >= 1 M env-steps/s aggregate at the best N with ``confusion``, >= 300 k with ``replay``, >= 30x our single env.
-Rates are the best of ``--repeats`` runs (the least disturbed: the machine is shared).
+Rates are the best of ``--repeats`` runs (the least disturbed: the machine is shared). ``--episodes 0`` skips the
+tests, ``--sizes 4096 --sources confusion`` times a subset.
 """
 
 from __future__ import annotations
@@ -88,8 +90,12 @@ def vector_episodes(source: str, episodes: int, episode_s: float) -> dict[str, l
             return {k: [float(v) for v in info["episode_metrics"][k]] for k in DIST_KEYS}
 
 
-def distribution_tests(source: str, episodes: int, episode_s: float) -> list[dict[str, float | str]]:
-    a, b = single_episodes(source, episodes, episode_s), vector_episodes(source, episodes, episode_s)
+def distribution_tests(source: str, episodes: int, episode_s: float,
+                       vector_episodes_n: int | None = None) -> list[dict[str, float | str]]:
+    """KS and Mann-Whitney p per metric: ``episodes`` single-env episodes against ``vector_episodes_n`` (default the
+    same number) vector-env ones; the vector side is cheap, so a larger sample there sharpens the test."""
+    a = single_episodes(source, episodes, episode_s)
+    b = vector_episodes(source, vector_episodes_n or episodes, episode_s)
     rows = []
     for k in DIST_KEYS:
         x, y = np.asarray(a[k]), np.asarray(b[k])
@@ -107,13 +113,15 @@ def main() -> None:
     parser.add_argument("--env-steps", type=int, default=200_000, help="env-steps per timed vector run")
     parser.add_argument("--repeats", type=int, default=3, help="best of N (least disturbed) runs")
     parser.add_argument("--threads", type=int, default=None, help="numba threads (default: one per core)")
-    parser.add_argument("--episodes", type=int, default=200, help="episodes per env for the distribution tests")
+    parser.add_argument("--episodes", type=int, default=200,
+                        help="single-env episodes for the distribution tests (0: skip them)")
+    parser.add_argument("--vector-episodes", type=int, default=2000, help="vector-env episodes for those tests")
     parser.add_argument("--episode-s", type=float, default=3600.0)
     parser.add_argument("--out", type=Path, default=None, help="also write the results as JSON here")
     args = parser.parse_args()
     if args.out is not None:
         check_writable_file(args.out)
-    sizes = [int(s) for s in args.sizes.split(",")]
+    sizes = [int(s) for s in args.sizes.split(",") if s.strip()]
     sources = [s.strip() for s in args.sources.split(",")]
     cart = max(raw_rate(gym.make("CartPole-v1").unwrapped, 20_000) for _ in range(args.repeats))
     single = {s: max(raw_rate(TrayDispatchEnv("polytunnel", obs_source=s), 3000) for _ in range(args.repeats))
@@ -144,10 +152,12 @@ def main() -> None:
                   f"({best['x_single']:.0f}x single env; target >= {target:,.0f} and >= 30x: "
                   f"{'met' if ok else 'missed'})")
     tests = []
-    for s in sources:
-        tests += distribution_tests(s, args.episodes, args.episode_s)
-    print(f"\n{args.episodes} episodes each (polytunnel, {args.episode_s:g} s, call-on-NP rule), single vs vector:")
-    print(f"{'source':<11}{'metric':<20}{'single mean':>13}{'vector mean':>13}{'KS p':>8}{'MWU p':>8}")
+    for s in sources if args.episodes > 0 else ():
+        tests += distribution_tests(s, args.episodes, args.episode_s, args.vector_episodes)
+    if tests:
+        print(f"\n{args.episodes} single-env vs {args.vector_episodes} vector-env episodes (polytunnel, "
+              f"{args.episode_s:g} s, call-on-NP rule):")
+        print(f"{'source':<11}{'metric':<20}{'single mean':>13}{'vector mean':>13}{'KS p':>8}{'MWU p':>8}")
     for t in tests:
         print(f"{t['source']:<11}{t['metric']:<20}{t['single_mean']:>13.3f}{t['vector_mean']:>13.3f}"
               f"{t['ks_p']:>8.3f}{t['mannwhitney_p']:>8.3f}")
