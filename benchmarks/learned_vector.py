@@ -4,11 +4,15 @@
     python -m benchmarks.learned_vector --seeds 3            # the same with 3 seeds: ~15 min
     python -m benchmarks.learned_vector --parts long,recurrent --long-minutes 10   # longer run, RecurrentPPO
     python -m benchmarks.learned_vector --parts rules,native --seeds 1 --minutes 1   # a 2-minute smoke run
+    python -m benchmarks.learned_vector --parts rules,imitation         # DAgger from the oracle, 5 seeds x 3 min
+    python -m benchmarks.learned_vector --parts rules,imitation-long --long-minutes 10   # one longer DAgger run
 
 Parts (``--parts``, comma-separated): ``rules`` (BFL, predictive, call button, no robots, oracle dispatcher on the
 test seeds), ``native`` (``--seeds`` training runs on ``TrayDispatchVectorEnv``, ``--n-envs`` worlds, ``--minutes``
 wall each), ``sb3`` (the old path: SB3 SubprocVecEnv, ``--n-envs 2``, same budget, one seed), ``long`` (one native
-run of ``--long-minutes``), ``recurrent`` (RecurrentPPO on the native env, ``--minutes``). Every policy is scored
+run of ``--long-minutes``), ``recurrent`` (RecurrentPPO on the native env, ``--minutes``), ``imitation``
+(``--seeds`` runs of DAgger from the privileged oracle, ``agents.learned.imitation``, then PPO in what is left of
+``--minutes``, on ``--imitation-envs`` worlds), ``imitation-long`` (one such run of ``--long-minutes``). Every policy is scored
 by ``agents.evaluate`` on the single env (test seeds 0, 1, ...; training and validation seeds are disjoint).
 Writes ``results.json`` + ``results.csv`` to ``--out`` and the learning curves (training-episode mean latency vs
 wall-clock seconds, old and new path) to ``docs/img/learning_curves_vector.png``. The machine's cores may be
@@ -35,6 +39,7 @@ from harvestsim.atomic import atomic_save_figure, atomic_write_json, atomic_writ
 
 RULES = ("bfl", "predictive", "call", "no-robots", "oracle")
 PERCEPTION_RULES = ("bfl", "predictive")  # rules that see only the perceived (replay) observations
+IMITATION_LONG_STEPS = 32 * 720 * 40  # 40 episodes of 32 worlds, or --long-minutes, whichever ends first
 CURVES = Path("docs/img/learning_curves_vector.png")
 
 
@@ -92,10 +97,16 @@ def run(name: str, cfg: TrainConfig, out: Path, episodes: int) -> dict[str, Any]
     result = train(cfg, out / name, progress=False, log=lambda _: None, callbacks=[curve])
     latencies = score(f"{cfg.algo}:{result.model_path}", episodes)
     mean, half = ci95(latencies)
+    rounds = json.loads((out / name / "progress.json").read_text()).get("imitation", [])
+    imitation_s = rounds[-1]["wall_s"] if rounds else 0.0
+    points = [{"wall_s": r["wall_s"], "timesteps": r["timesteps"], "latency_mean_s": r["latency_mean_s"]}
+              for r in rounds if r["latency_mean_s"] is not None]  # DAgger rounds in which episodes ended
+    points += [{**c, "wall_s": c["wall_s"] + imitation_s} for c in curve.rows]
     row = {"run": name, "algo": cfg.algo, "vector": cfg.vector, "n_envs": cfg.n_envs, "seed": cfg.seed,
+           "imitation_timesteps": rounds[-1]["timesteps"] if rounds else 0, "imitation_wall_s": imitation_s,
            "timesteps": result.timesteps, "wall_s": round(result.wall_s, 1), "steps_per_s": result.steps_per_s,
-           "latency_mean_s": mean, "latency_ci95_s": half, "curve": curve.rows}
-    print(f"{name}: {result.timesteps} steps in {result.wall_s:.0f} s ({result.steps_per_s:.0f}/s), "
+           "latency_mean_s": mean, "latency_ci95_s": half, "curve": points}
+    print(f"{name}: {row['imitation_timesteps']} imitation + {result.timesteps} RL steps in {result.wall_s:.0f} s, "
           f"test latency {mean:.1f} ± {half:.1f} s", flush=True)
     return row
 
@@ -107,7 +118,7 @@ def plot_curves(runs: list[dict[str, Any]], rules: dict[str, Any], path: Path) -
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(9, 5))
-    colours = {"native": "C0", "sb3": "C3"}
+    colours = {"native": "C0", "sb3": "C3", "imitation": "C1"}
     labelled: set[str] = set()
     for r in runs:
         rows = [c for c in r["curve"] if math.isfinite(c["latency_mean_s"])]
@@ -120,8 +131,11 @@ def plot_curves(runs: list[dict[str, Any]], rules: dict[str, Any], path: Path) -
         k = max(1, min(8, len(lat) // 4))
         smooth = np.convolve(lat, np.ones(k) / k, mode="valid")
         kind = "recurrent" if r["algo"] == "recurrent-ppo" else r["vector"]
-        label = {"native": f"native vector env, {r['n_envs']} envs", "sb3": f"old path (SB3, {r['n_envs']} envs)",
-                 "recurrent": "RecurrentPPO, native"}[kind]
+        kind = "imitation" if r.get("imitation_timesteps") else kind
+        label = {"native": f"PPO, native vector env, {r['n_envs']} envs",
+                 "sb3": f"PPO, old path (SB3, {r['n_envs']} envs)",
+                 "recurrent": "RecurrentPPO, native",
+                 "imitation": f"DAgger from the oracle (+ PPO), native, {r['n_envs']} envs"}[kind]
         ax.plot(t[k - 1:], smooth, color=colours.get(kind, "C2"), alpha=0.8,
                 label=None if label in labelled else label)
         labelled.add(label)
@@ -129,7 +143,7 @@ def plot_curves(runs: list[dict[str, Any]], rules: dict[str, Any], path: Path) -
         ax.axhline(rules[name]["latency_mean_s"], ls=("--", ":", "-.")[i % 3], color=f"C{i + 4}", lw=1.2,
                    label=f"{name}: {rules[name]['latency_mean_s']:.0f} s (test seeds)")
     ax.set(xlabel="wall-clock seconds of training", ylabel="mean tray-collection latency (s), training episodes",
-           title="PPO on polytunnel / replay observations: old vs native vector path")
+           title="Learned dispatch on polytunnel / replay observations")
     ax.set_ylim(bottom=0)
     ax.legend(fontsize=8)
     fig.tight_layout()
@@ -151,6 +165,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--n-epochs", type=int, default=10)
     p.add_argument("--learning-rate", type=float, default=3e-4)
     p.add_argument("--ent-coef", type=float, default=0.0)
+    p.add_argument("--imitation-envs", type=int, default=32, help="worlds for the imitation part")
     p.add_argument("--torch-threads", type=int, default=1)
     p.add_argument("--out", type=Path, default=Path("runs/learned_vector"))
     p.add_argument("--curves", type=Path, default=CURVES)
@@ -181,16 +196,25 @@ def main(argv: list[str] | None = None) -> int:
         results["runs"].append(run("sb3-s0", old, out, args.episodes))
     if "long" in parts:
         results["runs"].append(run("native-long-s0", replace(cfg, max_minutes=args.long_minutes), out, args.episodes))
+    if "imitation" in parts or "imitation-long" in parts:
+        dagger = replace(cfg, n_envs=args.imitation_envs, imitation_timesteps=10**8, learning_rate=1e-4)
+        if "imitation" in parts:
+            for seed in range(args.seeds):
+                results["runs"].append(run(f"imitation-s{seed}", replace(dagger, seed=seed), out, args.episodes))
+        if "imitation-long" in parts:
+            long = replace(dagger, max_minutes=args.long_minutes, imitation_timesteps=IMITATION_LONG_STEPS)
+            results["runs"].append(run("imitation-long-s0", long, out, args.episodes))
     if "recurrent" in parts:
         rec = replace(cfg, algo="recurrent-ppo", policy="auto", n_epochs=2)
         results["runs"].append(run("recurrent-s0", rec, out, args.episodes))
     summarise(results)
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_json(out / "results.json", results, indent=1)
-    header = "run,algo,vector,n_envs,seed,timesteps,wall_s,steps_per_s,latency_mean_s,latency_ci95_s\n"
+    header = ("run,algo,vector,n_envs,seed,imitation_timesteps,imitation_wall_s,timesteps,wall_s,steps_per_s,"
+              "latency_mean_s,latency_ci95_s\n")
     lines = [",".join(str(r[k]) for k in header.strip().split(",")) for r in results["runs"]]
     atomic_write_text(out / "results.csv", header + "\n".join(lines) + "\n")
-    if any(r["vector"] == "sb3" for r in results["runs"]) or "native" in parts:
+    if results["runs"]:
         plot_curves(results["runs"], results["rules"], args.curves)
         print(f"curves: {args.curves}")
     print(f"results: {out / 'results.json'}")
@@ -198,27 +222,30 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def summarise(results: dict[str, Any]) -> None:
-    """Seed mean ± CI of the native runs against the targets (25 % under the best perception rule; half the gap
-    from it to the oracle dispatcher with the longer run)."""
+    """Seed mean ± CI of the native PPO runs and of the imitation runs against the targets (25 % under the best
+    perception rule; half the gap from it to the oracle dispatcher with the longer run)."""
     rules = results["rules"]
-    native = [r["latency_mean_s"] for r in results["runs"] if r["run"].startswith("native-s")]
-    if not native or not rules:
+    if not rules:
         return
-    mean, half = ci95(native)
     best = min(PERCEPTION_RULES, key=lambda k: rules[k]["latency_mean_s"])
     rule, oracle = rules[best]["latency_mean_s"], rules["oracle"]["latency_mean_s"]
-    summary = {"native_seeds_latency_mean_s": mean, "native_seeds_ci95_s": half, "best_rule": best,
-               "best_rule_latency_s": rule, "improvement_vs_best_rule": 1.0 - mean / rule,
-               "target_25pct_met": mean <= 0.75 * rule, "half_gap_target_s": (rule + oracle) / 2}
-    long = [r for r in results["runs"] if r["run"].startswith("native-long")]
-    if long:
-        summary["long_latency_mean_s"] = long[0]["latency_mean_s"]
-        summary["half_gap_met"] = long[0]["latency_mean_s"] <= (rule + oracle) / 2
-    summary["half_gap_met_by_short_runs"] = mean <= (rule + oracle) / 2
+    summary: dict[str, Any] = {"best_rule": best, "best_rule_latency_s": rule, "target_25pct_s": 0.75 * rule,
+                               "half_gap_target_s": (rule + oracle) / 2}
+    for kind in ("native", "imitation"):
+        short = [r["latency_mean_s"] for r in results["runs"] if r["run"].startswith(f"{kind}-s")]
+        long = [r["latency_mean_s"] for r in results["runs"] if r["run"].startswith(f"{kind}-long")]
+        if short:
+            mean, half = ci95(short)
+            summary[kind] = {"seeds": len(short), "latency_mean_s": mean, "ci95_s": half,
+                             "improvement_vs_best_rule": 1.0 - mean / rule, "target_25pct_met": mean <= 0.75 * rule}
+            print(f"{kind}, {len(short)} seeds: {mean:.1f} ± {half:.1f} s vs {best} {rule:.1f} s "
+                  f"({100 * (1.0 - mean / rule):.0f} % better; target 25 %: "
+                  f"{'met' if mean <= 0.75 * rule else 'missed'})")
+        if long:
+            summary.setdefault(kind, {})["long_latency_mean_s"] = long[0]
+            summary[kind]["half_gap_met"] = long[0] <= (rule + oracle) / 2
+            print(f"{kind}, longer run: {long[0]:.1f} s vs half-gap target {(rule + oracle) / 2:.1f} s")
     results["summary"] = summary
-    print(f"native, {len(native)} seeds: {mean:.1f} ± {half:.1f} s vs {best} {rule:.1f} s "
-          f"({100 * summary['improvement_vs_best_rule']:.0f} % better; target 25 %: "
-          f"{'met' if summary['target_25pct_met'] else 'missed'})")
 
 
 if __name__ == "__main__":

@@ -79,12 +79,11 @@ class TrainingMonitor(BaseCallback):
         self.cfg, self.out, self.history, self.pbar, self.log = cfg, out, history, pbar, log
         self.eval_env = TrayDispatchEnv(**cfg.env_kwargs())
         self._next_eval = self._next_ckpt = 0
-        self._deadline = math.inf
+        # The budget counts from here: imitation rounds before RL (agents.learned.imitation) spend it too.
+        self.deadline = time.monotonic() + 60.0 * cfg.max_minutes if cfg.max_minutes > 0 else math.inf
         self.stopped_by_budget = False
 
     def _on_training_start(self) -> None:
-        if self.cfg.max_minutes > 0:
-            self._deadline = time.monotonic() + 60.0 * self.cfg.max_minutes
         n = self.num_timesteps
         self._next_eval = (n // self.cfg.eval_every + 1) * self.cfg.eval_every
         self._next_ckpt = (n // self.cfg.checkpoint_every + 1) * self.cfg.checkpoint_every
@@ -108,7 +107,7 @@ class TrainingMonitor(BaseCallback):
         if self.num_timesteps >= self._next_ckpt:
             self._next_ckpt += self.cfg.checkpoint_every
             self.checkpoint()
-        if time.monotonic() > self._deadline:
+        if time.monotonic() > self.deadline:
             self.stopped_by_budget = True
             self.log(f"step {self.num_timesteps}: the {self.cfg.max_minutes:g}-minute budget is spent; stopping")
             return False
@@ -124,8 +123,9 @@ class TrainingMonitor(BaseCallback):
         scores = validation_scores(agent, self.eval_env, self.cfg.eval_seed, self.cfg.eval_episodes)
         scores["timesteps"] = int(self.num_timesteps)
         self.history["evaluations"].append({k: _finite(v) for k, v in scores.items()})
-        for key in ("latency_mean_s", "false_dispatches"):
-            self.logger.record(f"eval/{key}", scores[key])
+        if getattr(self.model, "_logger", None) is not None:  # not before learn() (after imitation rounds)
+            for key in ("latency_mean_s", "false_dispatches"):
+                self.logger.record(f"eval/{key}", scores[key])
         latency = scores["latency_mean_s"] if math.isfinite(scores["latency_mean_s"]) else math.inf
         best = self.history.get("best_latency_mean_s")
         if best is None or latency < best:

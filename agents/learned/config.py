@@ -17,6 +17,7 @@ TRAIN_SEED_BASE = 1_000_000
 POLICIES = ("auto", "mlp", "per-picker")
 NATIVE_SOURCES = ("oracle", "confusion", "replay")  # the observation sources envs.vector batches
 FEATURES = ("fill", "none")
+IMITATION_ALGOS = ("ppo", "a2c", "maskable-ppo")  # actor-critics without recurrent state
 
 
 @dataclass(frozen=True)
@@ -56,6 +57,11 @@ class TrainConfig:
     eval_seed: int = 500_000
     torch_threads: int = 1
     max_minutes: float = 0.0  # wall-clock budget per session: stop early (and save) when spent; 0 = none
+    # DAgger from the privileged oracle before RL (agents.learned.imitation): env steps of imitation rounds
+    # (one episode of every env per round), 0 = none; native vector env and action mode "call" only.
+    imitation_timesteps: int = 0
+    imitation_lr: float = 1e-3
+    imitation_lead_s: float = 0.0  # the teacher calls this many seconds before the oracle would
 
     def __post_init__(self) -> None:
         algo = algorithm(self.algo)
@@ -78,6 +84,7 @@ class TrainConfig:
             raise ConfigError(f"TrainConfig.obs = {self.obs!r} (allowed: {', '.join(available_sources())})")
         ranges = {
             "timesteps": (1, 10**9),
+            "imitation_timesteps": (0, 10**9),
             "n_envs": (1, 64 if self.vector == "sb3" else 4096),  # sb3: one process per env
             "n_steps": (2, 100_000),
             "batch_size": (2, 100_000),
@@ -99,6 +106,17 @@ class TrainConfig:
             raise ConfigError(f"TrainConfig.gamma = {self.gamma!r} is outside the allowed range (0, 1]")
         if not 0.0 < self.learning_rate <= 1.0:
             raise ConfigError(f"TrainConfig.learning_rate = {self.learning_rate!r} is outside the allowed range (0, 1]")
+        if not 0.0 < self.imitation_lr <= 1.0:
+            raise ConfigError(f"TrainConfig.imitation_lr = {self.imitation_lr!r} is outside the allowed range (0, 1]")
+        if not 0.0 <= self.imitation_lead_s <= 3600.0:
+            raise ConfigError(f"TrainConfig.imitation_lead_s = {self.imitation_lead_s!r} is outside [0, 3600]")
+        if self.imitation_timesteps and (
+            self.vector != "native" or self.action_mode != "call" or self.algo not in IMITATION_ALGOS
+        ):
+            raise ConfigError(
+                "TrainConfig.imitation_timesteps needs vector 'native', action 'call' and algo "
+                f"{' / '.join(IMITATION_ALGOS)} (got {self.vector}, {self.action_mode}, {self.algo})"
+            )
         if not 0.0 <= self.ent_coef <= 1.0:
             raise ConfigError(f"TrainConfig.ent_coef = {self.ent_coef!r} is outside the allowed range [0, 1]")
         if not 0.0 <= self.initial_departure_prob < 1.0:

@@ -218,11 +218,13 @@ def train(
         start_steps = int(model.num_timesteps)
         remaining = cfg.timesteps - start_steps
         title = f"{cfg.algo} ({cfg.action_mode} actions) on {scenario_label(cfg.scenario)} / {cfg.obs}"
-        with tqdm(
-            total=cfg.timesteps, initial=start_steps, disable=not progress, unit="step", desc=title, leave=False
-        ) as pbar:
+        imitate_now = cfg.imitation_timesteps > 0 and "imitation" not in history
+        total = cfg.timesteps + (cfg.imitation_timesteps if imitate_now else 0)
+        with tqdm(total=total, initial=start_steps, disable=not progress, unit="step", desc=title, leave=False) as pbar:
             monitor = TrainingMonitor(cfg, out, history, pbar, log=pbar.write if progress else log)
             t0 = time.perf_counter()
+            if imitate_now:
+                run_imitation(cfg, model, venv, monitor, pbar)
             try:
                 if remaining > 0:
                     model.learn(
@@ -259,6 +261,18 @@ def train(
         )
     finally:
         _close(venv)
+
+
+def run_imitation(cfg: TrainConfig, model: Any, venv: Any, monitor: Any, pbar: Any) -> None:
+    """DAgger rounds from the privileged oracle before RL; validated (so ``best/`` may hold the imitation
+    policy) and the vec env re-seeded so RL's episodes stay deterministic."""
+    from .imitation import imitate
+
+    monitor.init_callback(model)
+    rows = imitate(model, venv, cfg, deadline=monitor.deadline, log=monitor.log, pbar=pbar)
+    monitor.history["imitation"] = rows
+    monitor.validate()
+    venv.seed(TRAIN_SEED_BASE + 1000 * cfg.seed + 500 + len(rows))
 
 
 def common_tb(tensorboard_dir: Path | None) -> str | None:

@@ -23,6 +23,19 @@ from .state import ASSIGNED, CONFLICTS, INVALID, LOAD, RSTATE, STATE, TIME, Vect
 from .world_kernel import EXCHANGE, IDLE, MANUAL_RETURN, TO_PICKER, TO_STATION
 
 
+def parse_autoreset_mode(value: str | AutoresetMode) -> AutoresetMode:
+    """``AutoresetMode.NEXT_STEP`` / ``SAME_STEP``, their values ("NextStep") or names in any case ("same_step")."""
+    if isinstance(value, str) and not isinstance(value, AutoresetMode):
+        value = {m.name.lower(): m for m in AutoresetMode}.get(value.lower(), value)
+    try:
+        mode = AutoresetMode(value)
+    except ValueError:
+        mode = None
+    if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
+        raise ConfigError(f"autoreset_mode = {value!r} (allowed: next_step, same_step)")
+    return mode
+
+
 class TrayDispatchVectorEnv(VectorEnv):
     """N independent ``TrayDispatchEnv`` worlds stepped together as arrays (``docs/environment.md``, "Vector env").
 
@@ -69,12 +82,7 @@ class TrayDispatchVectorEnv(VectorEnv):
         if record_events or render_mode is not None:
             raise ConfigError("the vector env records no events and does not render: use TrayDispatchEnv for "
                               "record_events / render_mode")
-        try:
-            self.autoreset_mode = AutoresetMode(autoreset_mode)
-        except ValueError:
-            raise ConfigError(f"autoreset_mode = {autoreset_mode!r} (allowed: next_step, same_step)") from None
-        if self.autoreset_mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
-            raise ConfigError(f"autoreset_mode = {autoreset_mode!r} (allowed: next_step, same_step)")
+        self.autoreset_mode = parse_autoreset_mode(autoreset_mode)
         # The single env validates every shared option, and gives the layout and spaces (the reference).
         ref = TrayDispatchEnv(scenario, obs_source, obs_kwargs, episode_s, decision_interval_s, distance_weight,
                               dict_observation, activity_probabilities=activity_probabilities)

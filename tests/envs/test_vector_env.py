@@ -102,6 +102,8 @@ def test_same_step_autoreset_gives_final_obs_and_info() -> None:
     nxt = TrayDispatchVectorEnv(2, **KW)
     same = TrayDispatchVectorEnv(2, **KW, autoreset_mode=AutoresetMode.SAME_STEP)
     assert same.metadata["autoreset_mode"] is AutoresetMode.SAME_STEP
+    for spelling in ("same_step", "SAME_STEP", "SameStep"):  # the names the error message offers work too
+        assert TrayDispatchVectorEnv(1, **KW, autoreset_mode=spelling).autoreset_mode is AutoresetMode.SAME_STEP
     nxt.reset(seed=3)
     same.reset(seed=3)
     idle = np.zeros((2, nxt.n_robots), np.int64)
