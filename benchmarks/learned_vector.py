@@ -13,10 +13,10 @@ wall each), ``sb3`` (the old path: SB3 SubprocVecEnv, ``--n-envs 2``, same budge
 run of ``--long-minutes``), ``recurrent`` (RecurrentPPO on the native env, ``--minutes``), ``imitation``
 (``--seeds`` runs of DAgger from the privileged oracle, ``agents.learned.imitation``, then PPO in what is left of
 ``--minutes``, on ``--imitation-envs`` worlds), ``imitation-long`` (one such run of ``--long-minutes``).
-Every policy is scored by ``agents.evaluate`` on the single env (test seeds 0, 1, ...; training and validation seeds are disjoint).
-Writes ``results.json`` + ``results.csv`` to ``--out`` and the learning curves (training-episode mean latency vs
-wall-clock seconds, old and new path) to ``docs/img/learning_curves_vector.png``. The machine's cores may be
-shared: the numbers are wall-clock.
+Every policy is scored by ``agents.evaluate`` on the single env (test seeds 0, 1, ...; training and validation
+seeds are disjoint). Writes ``results.json`` + ``results.csv`` to ``--out`` and the learning curves
+(training-episode mean latency vs wall-clock seconds, per path) to ``docs/img/learning_curves_vector.png``.
+The machine's cores may be shared: the numbers are wall-clock.
 """
 
 from __future__ import annotations
