@@ -135,10 +135,16 @@ def plot_curves(runs: list[dict[str, Any]], rules: dict[str, Any], path: Path) -
         label = {"native": f"PPO, native vector env, {r['n_envs']} envs",
                  "sb3": f"PPO, old path (SB3, {r['n_envs']} envs)",
                  "recurrent": "RecurrentPPO, native",
-                 "imitation": f"DAgger from the oracle (+ PPO), native, {r['n_envs']} envs"}[kind]
-        ax.plot(t[k - 1:], smooth, color=colours.get(kind, "C2"), alpha=0.8,
+                 "imitation": f"DAgger from the oracle (+ PPO), {r['n_envs']} envs: training episodes "
+                              "(teacher share 0.5^episodes)"}[kind]
+        ax.plot(t[k - 1:], smooth, color=colours.get(kind, "C2"), alpha=0.8, ls=":" if kind == "imitation" else "-",
                 label=None if label in labelled else label)
         labelled.add(label)
+        if kind == "imitation":  # the student alone, on the test seeds, at the end of its budget
+            final = "DAgger: the final policy alone, test seeds"
+            ax.plot([r["wall_s"]], [r["latency_mean_s"]], "o", color=colours["imitation"],
+                    label=None if final in labelled else final)
+            labelled.add(final)
     for i, name in enumerate(r for r in RULES if r in rules):
         ax.axhline(rules[name]["latency_mean_s"], ls=("--", ":", "-.")[i % 3], color=f"C{i + 4}", lw=1.2,
                    label=f"{name}: {rules[name]['latency_mean_s']:.0f} s (test seeds)")
