@@ -265,13 +265,14 @@ def train(
 
 def run_imitation(cfg: TrainConfig, model: Any, venv: Any, monitor: Any, pbar: Any) -> None:
     """DAgger rounds from the privileged oracle before RL; validated (so ``best/`` may hold the imitation
-    policy) and the vec env re-seeded so RL's episodes stay deterministic."""
+    policy), checkpointed, and the vec env re-seeded so RL's episodes stay deterministic."""
     from .imitation import imitate
 
     monitor.init_callback(model)
     rows = imitate(model, venv, cfg, deadline=monitor.deadline, log=monitor.log, pbar=pbar)
     monitor.history["imitation"] = rows
     monitor.validate()
+    monitor.checkpoint()  # a run stopped during RL resumes after the imitation, not before it
     venv.seed(TRAIN_SEED_BASE + 1000 * cfg.seed + 500 + len(rows))
 
 

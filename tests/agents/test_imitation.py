@@ -121,3 +121,15 @@ def test_imitation_needs_the_native_env_call_actions_and_an_actor_critic(tmp_pat
     assert code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "imitation_timesteps" in err[0]
+
+
+def test_a_resumed_run_does_not_imitate_again(tmp_path: Path) -> None:
+    from dataclasses import replace
+
+    cfg = tiny(imitation_timesteps=4 * 120)
+    train(cfg, tmp_path / "run", progress=False, log=lambda _: None)
+    lines: list[str] = []
+    result = train(replace(cfg, timesteps=128), tmp_path / "run", resume=True, progress=False, log=lines.append)
+    history = json.loads((tmp_path / "run" / "progress.json").read_text())
+    assert result.timesteps >= 128 and len(history["imitation"]) == 1
+    assert not any("imitation" in line for line in lines)
