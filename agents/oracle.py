@@ -12,6 +12,15 @@ from harvestsim.world import PickerState
 from .base import Dispatcher, assign_fcfs, free_robots, nearest_robot
 
 
+def oracle_wants_robot(
+    remaining_s: np.ndarray, picking: np.ndarray, travel_s: np.ndarray, lead_s: float, assigned: np.ndarray
+) -> np.ndarray:
+    """The oracle's rule, per picker (any array shape): no robot assigned yet, and the tray is full, or she is
+    picking (or waiting) and it fills within the nearest free robot's travel time plus ``lead_s``."""
+    due = (remaining_s <= travel_s + lead_s) & picking
+    return (due | (remaining_s <= 0)) & (assigned < 0.5)
+
+
 class OracleDispatcher(Dispatcher):
     """Privileged: sends the nearest free robot to arrive as the tray fills, from ground-truth fill levels.
 
@@ -37,7 +46,6 @@ class OracleDispatcher(Dispatcher):
             ]
         )
         picking = np.array([p.state in (PickerState.PICKING, PickerState.TRAY_FULL) for p in world.pickers])
-        wanted = (remaining <= travel + step_s) & picking & (obs.picker("assigned") < 0.5)
-        wanted |= (remaining <= 0) & (obs.picker("assigned") < 0.5)
+        wanted = oracle_wants_robot(remaining, picking, travel, step_s, obs.picker("assigned"))
         order = [int(i) for i in np.argsort(remaining, kind="stable") if wanted[i]]
         return assign_fcfs(order, obs, self.layout, nearest_robot)

@@ -21,6 +21,7 @@ import numpy as np
 from envs.vector.privileged import picking_or_waiting, true_remaining_fill_s
 from harvestsim.errors import ConfigError
 
+from ..oracle import oracle_wants_robot
 from .vector_fill import BatchedObservations
 from .vector_modes import VectorModes
 
@@ -67,8 +68,8 @@ class OracleCallTeacher:
         free = batch.free_robots(self.capacity)
         nearest = np.where(free[:, :, None], batch.route_distances(), np.inf).min(axis=1)
         travel = np.where(free.any(axis=1)[:, None], nearest / self.speed, np.inf)
-        due = (remaining <= travel + self.step_s + self.lead_s) & picking_or_waiting(self.inner.state)
-        wanted = (due | (remaining <= 0.0)) & (batch.picker("assigned") < 0.5)
+        wanted = oracle_wants_robot(remaining, picking_or_waiting(self.inner.state), travel,
+                                    self.step_s + self.lead_s, batch.picker("assigned"))
         return wanted.astype(np.int64)
 
 
