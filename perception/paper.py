@@ -11,9 +11,19 @@ import numpy as np
 from harvestsim.errors import DatasetError
 
 from .activity.default import load_activity_model
+from .activity.lag import centred_lag_s, with_fixed_lag
 from .attributes import attributes_of
 from .calibration import Calibration
-from .evaluation import Score, calibrate, choose_rule, evaluate_activity_model, evaluate_all, perceive_directory, pool
+from .evaluation import (
+    Score,
+    calibrate,
+    choose_rule,
+    evaluate_activity_model,
+    evaluate_all,
+    perceive_directory,
+    pool,
+    score,
+)
 from .pipeline import PipelineConfig
 from .report import figure_kde, figure_timelines, table_i, table_ii, table_iii, write_markdown
 
@@ -74,7 +84,8 @@ def reproduce_paper(out_dir: Path, data: Path | None = None, config: PipelineCon
     calib = perceive_directory(root / "picking", cfg, progress) + perceive_directory(root / "unloading", cfg, progress)
     # the mixed set is perceived once, with the shipped window classifier (the env's default perception, fitted on
     # library-like sessions only); the threshold and learned rows relabel the same descriptors
-    activity_score, test = evaluate_activity_model(root / "mixed", cfg, load_activity_model(), progress)
+    model = load_activity_model()
+    activity_score, test = evaluate_activity_model(root / "mixed", cfg, model, progress)
     form = cfg.attribute_form
     validation = choose_rule(calib, form, seed)
     finite = {r: v for r, v in validation.items() if np.isfinite(v)}
@@ -83,6 +94,8 @@ def reproduce_paper(out_dir: Path, data: Path | None = None, config: PipelineCon
     cal_path = cal.save(out_dir / "calibration.json")
     evaluated = evaluate_all(calib, test, cal, seed)
     evaluated["activity"] = (activity_score, test)
+    lagged = [with_fixed_lag(r, centred_lag_s(model.window)) for r in test]  # how much is the causal lag
+    evaluated["activity-lag"] = (score(lagged), lagged)
     scores = {k: v[0] for k, v in evaluated.items()}
     rows = pool(calib)
     figs = (

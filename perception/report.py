@@ -28,7 +28,8 @@ PAPER_TABLE_III = {"proposed": (84.18, 89.06, 75.00), "i": (50.51, 90.23, 40.12)
 LEARNED_TITLES = {"logreg": "Learned: logistic regression (all descriptors)",
                   "gboost": "Learned: gradient boosting (all descriptors)",
                   "gru": "Learned: GRU over 8-frame windows (torch)",
-                  "activity": "Shipped activity model (temporal windows, sub-activities; never fitted on these clips)"}
+                  "activity": "Shipped activity model (temporal windows, sub-activities; never fitted on these clips)",
+                  "activity-lag": "Shipped activity model, each label decided half a short window later (offline)"}
 
 
 def _pct(x: float) -> str:

@@ -38,6 +38,38 @@ def _segments(activities: Sequence[Activity], lengths: Sequence[int]) -> list[Ac
     return out
 
 
+MIXED_MIN_RUN = 15  # frames (1.5 s at the paper's 10 fps) an activity in a mixed clip lasts at least; a tray
+# exchange alone takes 3-5 s
+# what a picker does right after picking stops (tray full: carry it off or wait for a robot; or step to the next
+# plant) and right before it starts (a fresh tray was just loaded, or she arrived at the plant)
+AFTER_PICKING = (Activity.TRANSPORT, Activity.IDLE, Activity.WALKING)
+BEFORE_PICKING = (Activity.LOADING, Activity.WALKING)
+
+
+def _mixed_timeline(n_frames: int, rng: np.random.Generator) -> list[ActivitySegment]:
+    """Picking and not picking in one clip, as a picker's day has them: one or two switches, each activity lasting
+    seconds (at least ``MIXED_MIN_RUN`` frames where the clip allows), and the not-picking run what naturally follows
+    or precedes picking (``AFTER_PICKING`` / ``BEFORE_PICKING``)."""
+    if n_frames < 2:
+        raise ValueError(f"a mixed clip needs at least 2 frames, got {n_frames}")
+    low = max(1, min(MIXED_MIN_RUN, n_frames // 3))
+    n_runs = 3 if n_frames >= 3 * low and rng.random() < 0.5 else 2
+    lengths = _split(n_frames, rng, low, max(low, n_frames // n_runs + low // 2))[:n_runs]
+    lengths[-1] += n_frames - sum(lengths)
+    if len(lengths) < 2:  # a clip too short to split at the drawn length: halve it
+        lengths = [n_frames // 2, n_frames - n_frames // 2]
+    picking_first = rng.random() < 0.5
+    acts: list[Activity] = []
+    for i in range(len(lengths)):
+        if (i % 2 == 0) == picking_first:
+            acts.append(Activity.PICKING)
+        elif i > 0:  # not picking right after picking
+            acts.append(AFTER_PICKING[int(rng.integers(len(AFTER_PICKING)))])
+        else:  # the clip opens on the routine's end, just before picking starts
+            acts.append(BEFORE_PICKING[int(rng.integers(len(BEFORE_PICKING)))])
+    return _segments(acts, lengths)
+
+
 def paper_timeline(kind: str, n_frames: int, rng: np.random.Generator) -> list[ActivitySegment]:
     """One picker's timeline for a clip of the paper's ``picking``, ``unloading`` or ``mixed`` dataset."""
     if kind == "picking":
@@ -53,16 +85,7 @@ def paper_timeline(kind: str, n_frames: int, rng: np.random.Generator) -> list[A
         start = int(rng.integers(len(NP_CYCLE)))
         return _segments([NP_CYCLE[(start + i) % len(NP_CYCLE)] for i in range(len(lengths))], lengths)
     if kind == "mixed":
-        if n_frames < 3:
-            raise ValueError(f"a mixed clip needs at least 3 frames, got {n_frames}")
-        low = max(1, min(8, n_frames // 4))
-        lengths = _split(n_frames, rng, low, max(low, min(18, n_frames // 3)))  # >= 3 runs: several switches
-        picking_first = rng.random() < 0.5
-        acts = [
-            Activity.PICKING if (i % 2 == 0) == picking_first else NOT_PICKING[int(rng.integers(len(NOT_PICKING)))]
-            for i in range(len(lengths))
-        ]
-        return _segments(acts, lengths)
+        return _mixed_timeline(n_frames, rng)
     raise ValueError(f"unknown dataset kind {kind!r} (allowed: {', '.join(DATASET_KINDS)})")
 
 

@@ -54,8 +54,10 @@ def test_paper_layout_counts_and_timelines() -> None:
                 assert picking >= 0.75
             elif kind == "unloading":
                 assert picking == 0
-            else:
-                assert 0 < picking < 1 and len(segs) >= 3
+            else:  # one or two switches, every activity lasting seconds, not a flicker
+                assert 0 < picking < 1 and 2 <= len(segs) <= 3
+                assert min(s.length for s in segs) >= min(15, n // 3)
+                assert all(s.activity is not Activity.UNLOADING for s in segs)  # it follows transport or idle
 
 
 def test_paper_preset_is_deterministic(tmp_path: Path) -> None:

@@ -157,3 +157,37 @@ def test_posture_features_do_not_depend_on_the_mask_size() -> None:
     for name in ("fill", "aspect", "eta02", "eta20", "mass_y"):
         assert abs(out[400][name] - out[40][name]) <= 0.03 * abs(out[40][name]) + 1e-3, name
     assert abs(out[400]["fill"] - 1.0) < 0.02 and abs(out[400]["eta02"] - 400 / (12 * 160)) < 0.01
+
+
+def test_fixed_lag_labels_wait_for_later_frames_of_the_same_track_only() -> None:
+    from perception.activity.lag import centred_lag_s, lagged_columns
+    from perception.activity.windows import WindowConfig
+
+    fl = np.array([[1, 0], [1, 0], [0, 1], [0, -1], [1, 1], [1, 1]], np.int8)
+    tracks = np.array([[3, 7], [3, 7], [3, 7], [3, -1], [5, 7], [5, 7]], np.int32)
+    out = lagged_columns(fl, tracks, 2)
+    # picker 0: track 3 ends at frame 3, so frames 2-3 keep track 3's last label; track 5 looks ahead only in itself
+    np.testing.assert_array_equal(out[:, 0], [0, 0, 0, 0, 1, 1])
+    # picker 1: frame 3 has no label and stays missing; frame 1 skips it and takes frame 2's (the same track's)
+    np.testing.assert_array_equal(out[:, 1], [1, 1, 1, -1, 1, 1])
+    np.testing.assert_array_equal(lagged_columns(fl, tracks, 0), fl)
+    assert centred_lag_s(WindowConfig(short_s=1.5)) == 0.75
+
+
+def test_manual_sessions_are_extra_never_shared_and_film_pickers_carrying_trays() -> None:
+    from harvestsim.world import simulate_activity_timelines
+    from perception.activity.training import TrainingSpec, session_scenario
+
+    spec = TrainingSpec(sessions=4, test_sessions=2, manual_sessions=2, manual_test_sessions=1)
+    fit, held_out = spec.split()
+    assert [s.manual for s in fit] == [False] * 4 + [True] * 2 and [s.manual for s in held_out] == [False] * 2 + [True]
+    seeds = [s.seed for s in fit + held_out]
+    assert len(set(seeds)) == len(seeds)  # no world seed is fitted and held out, or filmed twice
+    assert all(s.name.count("-manual") == s.manual for s in fit + held_out)
+
+    def transport_frames(session) -> int:
+        timelines = simulate_activity_timelines(session_scenario(session), 240.0, session.seed, fps=2.0)
+        return sum(g.length for t in timelines for g in t.segments if g.activity is Activity.TRANSPORT)
+
+    assert session_scenario(fit[-1]).robots.n_robots == 0
+    assert transport_frames(fit[-1]) > 0 and transport_frames(fit[0]) == 0  # the robots serve every tray
