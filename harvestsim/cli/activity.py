@@ -23,6 +23,10 @@ def register(sub) -> None:
                    help="sessions to fit on (default 24: 2 looks x 3 start distances x 4 sizes)")
     p.add_argument("--test-sessions", type=non_negative_int, default=6,
                    help="sessions held out for scoring, other world seeds (default 6; 0 = none)")
+    p.add_argument("--manual-sessions", type=non_negative_int, default=0,
+                   help="extra fit sessions filmed without robots, the crew carrying its own trays (default 0)")
+    p.add_argument("--manual-test-sessions", type=non_negative_int, default=0,
+                   help="extra held-out sessions without robots (default 0)")
     p.add_argument("--minutes", type=positive_float, default=4.0, help="minutes per session (default 4)")
     p.add_argument("--seed", type=non_negative_int, default=100, help="first session's world seed (default 100)")
     p.add_argument("--model-seed", type=non_negative_int, default=0, help="estimator seed (default 0)")
@@ -74,7 +78,8 @@ def run_train(args: argparse.Namespace) -> int:
         spec = TrainingSpec(sessions=args.sessions, minutes=args.minutes, seed=args.seed, looks=looks,
                             test_sessions=args.test_sessions, sizes=_sizes(args.size),
                             fps_values=_floats("--fps", args.fps), starts=_floats("--starts", args.starts),
-                            detector=args.detector)
+                            detector=args.detector, manual_sessions=args.manual_sessions,
+                            manual_test_sessions=args.manual_test_sessions)
     except ConfigError as exc:
         raise UserInputError(str(exc)) from None
     data = args.data or cache_root(args.cache_dir) / "activity" / "sessions"

@@ -53,15 +53,18 @@ class SessionSpec:
     height: int = 480
     fps: float = 10.0
     start_within_m: float = 4.0  # pickers start within this distance of the camera's row head
+    manual: bool = False  # no robots: pickers carry their full trays to the station themselves
 
     @property
     def name(self) -> str:
         """Folder name; carries a hash of the renderer and world code, so a changed renderer renders again."""
         return (f"{self.look}-{self.width}x{self.height}-{self.fps:g}fps-m{self.minutes:g}-"
-                f"start{self.start_within_m:g}-seed{self.seed}-r{renderer_fingerprint()}")
+                f"start{self.start_within_m:g}-seed{self.seed}{'-manual' if self.manual else ''}"
+                f"-r{renderer_fingerprint()}")
 
 
 TEST_SEED_OFFSET = 1000  # held-out sessions use world seeds seed + 1000 + k: never the fitted ones
+MANUAL_SEED_OFFSET = 500  # sessions without robots: seeds seed + 500 + k (held out: seed + 1500 + k)
 
 
 @dataclass(frozen=True)
@@ -71,7 +74,9 @@ class TrainingSpec:
     count through every combination like the digits of a number (look fastest, then start, size, frame rate), so
     the first len(looks) * len(starts) sessions cover every look-start pair, the next block the next size. Held-out
     sessions cycle each choice on its own period (look k % L, start k % S, size (k + k // S) % Z, rate k % R), so
-    a few of them already mix sizes, starts and looks."""
+    a few of them already mix sizes, starts and looks. ``manual_sessions`` / ``manual_test_sessions`` more of each
+    (seeds + 500, same cycling) are filmed without robots: the crew carries its full trays to the station itself, so
+    the model sees transport, which the robot-served sessions never show."""
 
     sessions: int = 12
     minutes: float = 4.0
@@ -83,6 +88,8 @@ class TrainingSpec:
     starts: tuple[float, ...] = (4.0, 12.0, 20.0)
     detector: str = "background"
     window: WindowConfig = field(default_factory=WindowConfig)
+    manual_sessions: int = 0
+    manual_test_sessions: int = 0
 
     def __post_init__(self) -> None:
         if not self.looks or any(lk not in _LOOKS for lk in self.looks):
@@ -98,8 +105,11 @@ class TrainingSpec:
             raise ConfigError(f"activity training sizes must be (width, height) pairs >= 32 px, got {self.sizes}")
         if not self.fps_values or any(not 1 <= f <= 120 for f in self.fps_values):
             raise ConfigError(f"activity training fps_values must be in [1, 120], got {self.fps_values}")
+        if self.manual_sessions < 0 or self.manual_test_sessions < 0:
+            raise ConfigError(f"activity training manual_sessions and manual_test_sessions must be >= 0 (got "
+                              f"{self.manual_sessions}, {self.manual_test_sessions})")
 
-    def _specs(self, count: int, seed: int, held_out: bool = False) -> list[SessionSpec]:
+    def _specs(self, count: int, seed: int, held_out: bool = False, manual: bool = False) -> list[SessionSpec]:
         out = []
         n_look, n_start, n_size, n_fps = len(self.looks), len(self.starts), len(self.sizes), len(self.fps_values)
         for k in range(count):
@@ -110,13 +120,16 @@ class TrainingSpec:
                 size, fps = (k // (n_look * n_start)) % n_size, (k // (n_look * n_start * n_size)) % n_fps
             w, h = self.sizes[size]
             out.append(SessionSpec(seed + k, self.looks[look], self.minutes, int(w), int(h),
-                                   float(self.fps_values[fps]), float(self.starts[start])))
+                                   float(self.fps_values[fps]), float(self.starts[start]), manual))
         return out
 
     def split(self) -> tuple[list[SessionSpec], list[SessionSpec]]:
         """(fit, held-out) sessions; they never share a world seed."""
-        return (self._specs(self.sessions, self.seed),
-                self._specs(self.test_sessions, self.seed + TEST_SEED_OFFSET, held_out=True))
+        return ([*self._specs(self.sessions, self.seed),
+                 *self._specs(self.manual_sessions, self.seed + MANUAL_SEED_OFFSET, manual=True)],
+                [*self._specs(self.test_sessions, self.seed + TEST_SEED_OFFSET, held_out=True),
+                 *self._specs(self.manual_test_sessions, self.seed + TEST_SEED_OFFSET + MANUAL_SEED_OFFSET,
+                              held_out=True, manual=True)])
 
     def describe(self) -> dict:
         fit, test = self.split()
@@ -124,7 +137,20 @@ class TrainingSpec:
                 "seed": self.seed, "looks": list(self.looks), "sizes": [f"{w}x{h}" for w, h in self.sizes],
                 "fps": list(self.fps_values), "starts_m": list(self.starts), "detector": self.detector,
                 "window": self.window.to_dict(), "scenario": "paper-condensed (perception.default_library)",
+                "manual_sessions": self.manual_sessions, "manual_test_sessions": self.manual_test_sessions,
                 "fit": [s.name for s in fit], "held_out": [s.name for s in test]}
+
+
+def session_scenario(spec: SessionSpec):
+    """The world a session films: the default library's condensed scenario; for a manual session without robots,
+    the crew carrying every full tray to the station at once."""
+    from ..default_library import condensed_scenario
+
+    scenario = condensed_scenario()
+    if spec.manual:
+        scenario = scenario.replace(robots=scenario.robots.replace(n_robots=0),
+                                    pickers=scenario.pickers.replace(manual_wait_s=0.0))
+    return scenario
 
 
 def render_session(spec: SessionSpec, root: str | Path) -> Path:
@@ -134,8 +160,6 @@ def render_session(spec: SessionSpec, root: str | Path) -> Path:
     from harvestsim.video.datasets import generate_library_dataset
     from harvestsim.world import simulate_activity_timelines
 
-    from ..default_library import condensed_scenario
-
     out = Path(root) / spec.name
     video_dir = out / "session_00"
     try:
@@ -143,7 +167,7 @@ def render_session(spec: SessionSpec, root: str | Path) -> Path:
         return video_dir
     except (DatasetError, OSError):
         pass
-    timelines = simulate_activity_timelines(condensed_scenario(), spec.minutes * 60.0, spec.seed, fps=spec.fps,
+    timelines = simulate_activity_timelines(session_scenario(spec), spec.minutes * 60.0, spec.seed, fps=spec.fps,
                                             start_within_m=spec.start_within_m)
     config = RenderConfig(look=spec.look, width=spec.width, height=spec.height, fps=spec.fps)
     generate_library_dataset(out, minutes=spec.minutes, seed=spec.seed, timelines=timelines, config=config,
