@@ -13,9 +13,6 @@ from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
-from KDEpy import FFTKDE
-from sklearn.cluster import KMeans
-from sklearn.metrics import silhouette_score
 
 from harvestsim.atomic import atomic_write_json
 from harvestsim.errors import ConfigError, UserInputError
@@ -42,6 +39,8 @@ class Kde:
 def fit_kde(values: np.ndarray, n_grid: int = 512) -> Kde:
     """ISJ (Botev et al. 2010) KDE; falls back to Silverman's rule when ISJ fails, and to a narrow fixed
     bandwidth (1e-3 of the value's magnitude, at least 1e-6) for constant data."""
+    from KDEpy import FFTKDE  # imported when fitting: loading scipy.signal costs every importer of perception ~1 s
+
     x = np.asarray(values, np.float64)
     x = x[np.isfinite(x)]
     if x.size == 0:
@@ -67,6 +66,9 @@ def kmeans_silhouettes(
     values: np.ndarray, k_values: tuple[int, ...] = K_VALUES, seed: int = 0, sample: int = 2000
 ) -> dict[int, float]:
     """Silhouette of a 1-D K-means per k (NaN where there are fewer distinct values than k)."""
+    from sklearn.cluster import KMeans
+    from sklearn.metrics import silhouette_score
+
     x = np.asarray(values, np.float64).reshape(-1, 1)
     out: dict[int, float] = {}
     n_unique = np.unique(x).size
@@ -142,6 +144,8 @@ def _fit_attribute(role: str, column: str, x: np.ndarray, y: np.ndarray | None, 
         member = np.zeros(xv.size, int)
         notes.append(f"{role}: constant values; threshold at the constant, attribute cannot separate classes")
     else:
+        from sklearn.cluster import KMeans
+
         km = KMeans(2, n_init=10, random_state=seed).fit(xv.reshape(-1, 1))
         c0, c1 = (float(c) for c in km.cluster_centers_[:, 0])
         member = km.labels_
