@@ -88,6 +88,7 @@ def base_config(args: argparse.Namespace) -> TrainConfig:
         timesteps=10**8, max_minutes=args.minutes, n_steps=args.n_steps, batch_size=args.batch_size,
         n_epochs=args.n_epochs, learning_rate=args.learning_rate, ent_coef=args.ent_coef,
         eval_every=10**8, checkpoint_every=10**8, eval_episodes=1, torch_threads=args.torch_threads,
+        picker_hidden=args.picker_hidden,
     )
 
 
@@ -173,6 +174,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--ent-coef", type=float, default=0.0)
     p.add_argument("--imitation-envs", type=int, default=32, help="worlds for the imitation part")
     p.add_argument("--torch-threads", type=int, default=1)
+    p.add_argument("--picker-hidden", type=int, default=64, help="width of the per-picker actor")
     p.add_argument("--out", type=Path, default=Path("runs/learned_vector"))
     p.add_argument("--curves", type=Path, default=CURVES)
     p.add_argument("--replot", type=Path, help="only redraw the curves from a results.json of an earlier run")

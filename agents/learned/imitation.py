@@ -73,6 +73,15 @@ class OracleCallTeacher:
         return wanted.astype(np.int64)
 
 
+def student_actions(policy: Any, obs: np.ndarray) -> np.ndarray:
+    """The policy's deterministic actions for a batch of (normalised) observations: what ``model.predict(obs,
+    deterministic=True)`` returns, without its per-call checks and conversions."""
+    import torch
+
+    with torch.no_grad():
+        return policy.get_distribution(torch.as_tensor(obs, dtype=torch.float32)).mode().numpy()
+
+
 def discounted_returns(rewards: np.ndarray, dones: np.ndarray, last_values: np.ndarray, gamma: float) -> np.ndarray:
     """(T, N) returns of a rollout: reset at episode ends, bootstrapped with ``last_values`` after step T."""
     out = np.zeros_like(rewards)
@@ -107,12 +116,13 @@ def imitate(model: Any, venv: Any, cfg: Any, deadline: float = math.inf, log: An
     for k in range(rounds):
         beta = 0.5 ** (k * steps_per_round // episode_steps)  # halved every episode's worth of rounds
         raw, labels, rewards, dones, latencies = [], [], [], [], []
+        round_start = time.perf_counter()
         for _ in range(steps_per_round):
             target = teacher.calls()
             raw.append(venv.get_original_obs().copy())
             labels.append(target)
             if beta < 1.0:
-                student, _ = model.predict(obs, deterministic=True)
+                student = student_actions(policy, obs)
                 act = np.where((rng.random(n) < beta)[:, None], target, student)
             else:
                 act = target
@@ -135,10 +145,13 @@ def imitate(model: Any, venv: Any, cfg: Any, deadline: float = math.inf, log: An
             done_share = max(done_share, 1.0 - (deadline - time.monotonic()) / max(deadline - start, 1e-9))
         for group in optimiser.param_groups:  # a single round's fit flips borderline calls: settle at the end
             group["lr"] = cfg.imitation_lr * max(FINAL_LR_SHARE, 1.0 - min(done_share, 1.0))
+        fit_start = time.perf_counter()
         loss = fit(policy, optimiser, venv, data, rng)
+        fit_s = time.perf_counter() - fit_start
         finite = [v for v in latencies if v == v]
         rows.append({"round": k, "beta": beta, "timesteps": (k + 1) * n * steps_per_round,
-                     "wall_s": round(time.perf_counter() - t0, 1), "actor_loss": loss[0], "critic_loss": loss[1],
+                     "wall_s": round(time.perf_counter() - t0, 1), "rollout_s": round(fit_start - round_start, 3),
+                     "fit_s": round(fit_s, 3), "actor_loss": loss[0], "critic_loss": loss[1],
                      "latency_mean_s": float(np.mean(finite)) if finite else None})
         if finite:  # episodes end every few rounds
             log(f"imitation round {k + 1}/{rounds} (teacher share {beta:.2f}): training-episode latency "

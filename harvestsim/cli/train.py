@@ -44,6 +44,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--features", default="fill", help="extra per-picker observation features: fill (default), none"
     )
     parser.add_argument("--policy", default="auto", help="network: auto (default), mlp, per-picker")
+    parser.add_argument("--picker-hidden", type=positive_int, default=64,
+                        help="width of the per-picker policy's shared actor (default 64)")
     parser.add_argument("--timesteps", type=positive_int, default=200_000, help="environment steps (5 s decisions)")
     parser.add_argument("--imitation-timesteps", type=non_negative_int, default=0,
                         help="DAgger steps imitating the privileged oracle before RL (native vector env, call "
@@ -94,6 +96,7 @@ def run(args: argparse.Namespace) -> int:
         action=args.action,
         features=args.features,
         policy=args.policy,
+        picker_hidden=args.picker_hidden,
         timesteps=args.timesteps,
         imitation_timesteps=args.imitation_timesteps,
         imitation_lead_s=args.imitation_lead,

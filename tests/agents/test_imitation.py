@@ -13,7 +13,13 @@ from stable_baselines3.common.vec_env import VecNormalize
 
 from agents import EvaluationSpec, evaluate
 from agents.learned.config import TrainConfig
-from agents.learned.imitation import OracleCallTeacher, discounted_returns, imitate, vector_parts
+from agents.learned.imitation import (
+    OracleCallTeacher,
+    discounted_returns,
+    imitate,
+    student_actions,
+    vector_parts,
+)
 from agents.learned.training import build_model, make_vec_env, train
 from harvestsim.cli import main
 from harvestsim.errors import ConfigError
@@ -80,6 +86,7 @@ def test_imitation_teaches_the_student_the_teachers_calls() -> None:
         _, seen, labels = rollout(cfg, lambda target, obs: target)
         obs, target = np.concatenate(seen), np.concatenate(labels)
         act, _ = policy_model.predict(venv.normalize_obs(obs), deterministic=True)
+        np.testing.assert_array_equal(student_actions(policy_model.policy, venv.normalize_obs(obs)), act)
         positives = target == 1
         return float((act[positives] == 1).mean())
 
@@ -97,7 +104,8 @@ def test_training_with_imitation_is_deterministic_and_scores_on_the_single_env(t
     assert all(torch.equal(weights[0][k], weights[1][k]) for k in weights[0])
     histories = [json.loads((r.out / "progress.json").read_text()) for r in runs]
     rounds = histories[0]["imitation"]
-    timeless = [[{k: v for k, v in r.items() if k != "wall_s"} for r in h["imitation"]] for h in histories]
+    clocks = {"wall_s", "rollout_s", "fit_s"}
+    timeless = [[{k: v for k, v in r.items() if k not in clocks} for r in h["imitation"]] for h in histories]
     assert timeless[0] == timeless[1]
     assert [r["round"] for r in rounds] == [0, 1, 2] and all(r["wall_s"] >= 0 for r in rounds)
     assert histories[0]["evaluations"][0]["timesteps"] == 0  # validated right after imitation, before RL
