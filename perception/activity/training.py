@@ -105,9 +105,10 @@ class TrainingSpec:
             raise ConfigError(f"activity training sizes must be (width, height) pairs >= 32 px, got {self.sizes}")
         if not self.fps_values or any(not 1 <= f <= 120 for f in self.fps_values):
             raise ConfigError(f"activity training fps_values must be in [1, 120], got {self.fps_values}")
-        if self.manual_sessions < 0 or self.manual_test_sessions < 0:
-            raise ConfigError(f"activity training manual_sessions and manual_test_sessions must be >= 0 (got "
-                              f"{self.manual_sessions}, {self.manual_test_sessions})")
+        counts = (self.sessions, self.test_sessions, self.manual_sessions, self.manual_test_sessions)
+        if min(counts) < 0 or max(counts) > MANUAL_SEED_OFFSET:  # beyond it, two splits would share world seeds
+            raise ConfigError(f"activity training session counts must be in [0, {MANUAL_SEED_OFFSET}] (sessions, "
+                              f"test_sessions, manual_sessions, manual_test_sessions = {counts})")
 
     def _specs(self, count: int, seed: int, held_out: bool = False, manual: bool = False) -> list[SessionSpec]:
         out = []

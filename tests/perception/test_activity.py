@@ -175,6 +175,7 @@ def test_fixed_lag_labels_wait_for_later_frames_of_the_same_track_only() -> None
 
 
 def test_manual_sessions_are_extra_never_shared_and_film_pickers_carrying_trays() -> None:
+    from harvestsim.errors import ConfigError
     from harvestsim.world import simulate_activity_timelines
     from perception.activity.training import TrainingSpec, session_scenario
 
@@ -189,5 +190,7 @@ def test_manual_sessions_are_extra_never_shared_and_film_pickers_carrying_trays(
         timelines = simulate_activity_timelines(session_scenario(session), 240.0, session.seed, fps=2.0)
         return sum(g.length for t in timelines for g in t.segments if g.activity is Activity.TRANSPORT)
 
+    with pytest.raises(ConfigError, match="session counts"):
+        TrainingSpec(sessions=501)  # its seeds would run into the manual sessions'
     assert session_scenario(fit[-1]).robots.n_robots == 0
     assert transport_frames(fit[-1]) > 0 and transport_frames(fit[0]) == 0  # the robots serve every tray
