@@ -55,9 +55,7 @@ def _mixed_timeline(n_frames: int, rng: np.random.Generator) -> list[ActivitySeg
     low = max(1, min(MIXED_MIN_RUN, n_frames // 3))
     n_runs = 3 if n_frames >= 3 * low and rng.random() < 0.5 else 2
     lengths = _split(n_frames, rng, low, max(low, n_frames // n_runs + low // 2))[:n_runs]
-    lengths[-1] += n_frames - sum(lengths)
-    if len(lengths) < 2:  # a clip too short to split at the drawn length: halve it
-        lengths = [n_frames // 2, n_frames - n_frames // 2]
+    lengths[-1] += n_frames - sum(lengths)  # runs of at most 2n/3 frames: always two or more
     picking_first = rng.random() < 0.5
     acts: list[Activity] = []
     for i in range(len(lengths)):

@@ -8,12 +8,17 @@ moves labels in time (no refit, no ground truth); dispatch in the loop keeps the
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from harvestsim.activity import MISSING_LABEL
 from harvestsim.errors import ConfigError
 
 from .windows import WindowConfig
+
+if TYPE_CHECKING:
+    from ..pipeline import VideoPerception
 
 
 def centred_lag_s(window: WindowConfig) -> float:
@@ -37,7 +42,7 @@ def lagged_columns(fl: np.ndarray, track_id: np.ndarray, lag_frames: int) -> np.
     return out
 
 
-def with_fixed_lag(result, lag_s: float):
+def with_fixed_lag(result: VideoPerception, lag_s: float) -> VideoPerception:
     """A copy of a ``VideoPerception`` whose FL (and its BFL) are decided ``lag_s`` seconds late."""
     if not 0 <= lag_s <= 10:
         raise ConfigError(f"label lag must be in [0, 10] s, got {lag_s}")
