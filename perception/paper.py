@@ -49,31 +49,25 @@ def ensure_dataset(data: Path | None, out_dir: Path, seed: int) -> Path:
             raise DatasetError(f"{data}: missing dataset folder(s) {', '.join(missing)} (need {', '.join(SUBSETS)})")
         return data
     target = out_dir / "data"
-    if all((target / s).is_dir() for s in SUBSETS):
+    if all((target / s).is_dir() for s in SUBSETS) and (target / "summary.json").exists():  # written last
         return target
-    try:
-        from harvestsim.video import generate_paper_dataset  # the renderer is only needed when generating
-    except ImportError:
-        generate_paper_dataset = _generate_paper_layout
+    from harvestsim.video.datasets import generate_paper_dataset  # the renderer is only needed when generating
+
     generate_paper_dataset(target, seed=seed)
     return target
 
 
-def _generate_paper_layout(out_dir: Path, seed: int = 0, n_videos: int = 6, n_frames: int = 50) -> Path:
-    """The paper's layout (6 clips of 50 frames, 2 pickers, 640x480 at 10 fps per set) from issue 3's renderer
-    parts; used only when ``harvestsim.video.generate_paper_dataset`` is not available."""
-    from harvestsim.video import RenderConfig, write_labelled_video
-    from harvestsim.video.timelines import paper_timeline, synth_distances
-
-    cfg = RenderConfig.preset("polytunnel")
-    for k, kind in enumerate(SUBSETS):
-        for i in range(n_videos):
-            rng = np.random.default_rng([seed, k, i])
-            timelines = [paper_timeline(kind, n_frames, rng) for _ in range(2)]
-            distances = [synth_distances(tl, n_frames, cfg, rng) for tl in timelines]
-            write_labelled_video(out_dir / kind / f"{kind}_{i:02d}", timelines, cfg, seed=int(rng.integers(2**31)),
-                                 n_frames=n_frames, distances=distances)
-    return out_dir
+def clip_model_note(model, seed: int | None) -> str:
+    """Which clip sets the ``clips`` model was fitted on, and whether this set (drawn with ``seed``) was one."""
+    fitted = [int(s) for s in model.metadata.get("training_data", {}).get("fit_seeds", [])]
+    where = f"seeds {fitted[0]}-{fitted[-1]}" if fitted else "unrecorded seeds"
+    line = (f"- The `clips` activity model (`--classifier clips`) was fitted on paper-preset clips of {where} "
+            f"(`harvestsim activity train-clips`)")
+    if seed is None:
+        return line + "; this data was given with `--data`, so check it is none of them."
+    if seed in fitted:
+        return line + f"; **this set (seed {seed}) is one of them, so its row is no test**."
+    return line + f"; this set is seed {seed}, never fitted on."
 
 
 def reproduce_paper(out_dir: Path, data: Path | None = None, config: PipelineConfig | None = None,
@@ -96,6 +90,8 @@ def reproduce_paper(out_dir: Path, data: Path | None = None, config: PipelineCon
     evaluated["activity"] = (activity_score, test)
     lagged = [with_fixed_lag(r, centred_lag_s(model.window)) for r in test]  # how much is the causal lag
     evaluated["activity-lag"] = (score(lagged), lagged)
+    clip_model = load_activity_model("clips")  # the same method fitted on other seeds' paper-preset clips
+    evaluated["activity-clips"] = evaluate_activity_model(root / "mixed", cfg, clip_model, progress)
     scores = {k: v[0] for k, v in evaluated.items()}
     rows = pool(calib)
     figs = (
@@ -115,6 +111,7 @@ def reproduce_paper(out_dir: Path, data: Path | None = None, config: PipelineCon
         "- Positive class: **Picking (P)**. TPR = P frames labelled P; TNR = NP frames labelled NP. Frames without"
         " a matched detection or without flow (each track's first frame) are excluded and counted below.",
         "- The paper's numbers come from its own videos and camera; ours from this dataset. No tuning toward them.",
+        clip_model_note(clip_model, None if data is not None else seed),
         "## Table I — silhouette of 1-D K-means per attribute",
         table_i(cal),
         "## Table II — k=2 cluster centres per class",

@@ -29,7 +29,8 @@ LEARNED_TITLES = {"logreg": "Learned: logistic regression (all descriptors)",
                   "gboost": "Learned: gradient boosting (all descriptors)",
                   "gru": "Learned: GRU over 8-frame windows (torch)",
                   "activity": "Shipped activity model (temporal windows, sub-activities; never fitted on these clips)",
-                  "activity-lag": "Shipped activity model, each label decided half a short window later (offline)"}
+                  "activity-lag": "Shipped activity model, each label decided half a short window later (offline)",
+                  "activity-clips": "Activity model fitted on paper-preset clips of other seeds (`clips`; causal)"}
 
 
 def _pct(x: float) -> str:

@@ -1,5 +1,6 @@
 """`harvestsim activity train --out MODEL.joblib`: render library-like sessions, perceive them, fit the temporal
-activity classifier and print its FL scores on held-out sessions."""
+activity classifier and print its FL scores on held-out sessions. `harvestsim activity train-clips`: the same
+method fitted on paper-preset clips (the shipped `clips` model), scored on held-out mixed clips."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ from pathlib import Path
 
 from harvestsim.errors import UserInputError
 
-from .options import non_negative_int, positive_float, positive_int
+from .options import non_negative_float, non_negative_int, positive_float, positive_int
 
 
 def register(sub) -> None:
@@ -38,6 +39,8 @@ def register(sub) -> None:
                    "through looks x starts x sizes x frame rates")
     p.add_argument("--starts", default="4,12,20",
                    help="metres from the camera the pickers start within, cycled: near / mid / far (default 4,12,20)")
+    p.add_argument("--fast-s", type=non_negative_float, default=0.0,
+                   help="seconds of the switch-detecting fast means (default 0: the shipped model's features)")
     p.add_argument("--detector", default="background", help="ODM: background (default) or oracle")
     p.add_argument("--data", type=Path, default=None,
                    help="where sessions are rendered and reused (default: the cache's activity/sessions)")
@@ -45,6 +48,27 @@ def register(sub) -> None:
     p.add_argument("--jobs", type=positive_int, default=None, help="worker processes (default: cores, at most 4)")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(handler=run_train)
+    c = act.add_parser("train-clips", help="draw paper-preset clips, perceive them, fit and score the classifier",
+                       description="Fit the temporal classifier on paper-preset picking / unloading / mixed clips "
+                       "(world seeds FIRST .. FIRST + SEEDS - 1) and score it on the mixed clips of the next "
+                       "TEST_SEEDS seeds; the shipped `clips` model is this command's defaults.")
+    c.add_argument("--out", type=Path, required=True, help="model to write (joblib; a .json sidecar beside it)")
+    c.add_argument("--first-seed", type=non_negative_int, default=1000,
+                   help="first clip set's seed (default 1000; reproduce-paper draws seed 0)")
+    c.add_argument("--seeds", type=positive_int, default=32, help="clip sets to fit on (default 32)")
+    c.add_argument("--test-seeds", type=non_negative_int, default=4, help="held-out mixed clip sets (default 4)")
+    c.add_argument("--datasets", default="mixed",
+                   help="comma-separated paper-preset sets to fit on: mixed, picking, unloading (default mixed)")
+    c.add_argument("--fast-s", type=non_negative_float, default=0.5,
+                   help="seconds of the switch-detecting fast means (default 0.5; 0 = the default model's features)")
+    c.add_argument("--detector", default="background", help="ODM: background (default) or oracle")
+    c.add_argument("--model-seed", type=non_negative_int, default=0, help="estimator seed (default 0)")
+    c.add_argument("--data", type=Path, default=None,
+                   help="where clip sets are drawn and reused (default: the cache's activity/clips)")
+    c.add_argument("--cache-dir", type=Path, default=None, help="cache directory (default $HARVESTSIM_CACHE_DIR)")
+    c.add_argument("--jobs", type=positive_int, default=None, help="worker processes (default: cores, at most 4)")
+    c.add_argument("--no-progress", action="store_true")
+    c.set_defaults(handler=run_train_clips)
 
 
 def _sizes(text: str) -> tuple[tuple[int, int], ...]:
@@ -67,6 +91,7 @@ def run_train(args: argparse.Namespace) -> int:
     from harvestsim.parallel import default_jobs
     from perception.activity.scores import format_confusion
     from perception.activity.training import TrainingSpec, train_activity_model
+    from perception.activity.windows import WindowConfig
     from perception.library import cache_root
 
     if args.detector not in ("background", "oracle"):
@@ -79,7 +104,7 @@ def run_train(args: argparse.Namespace) -> int:
                             test_sessions=args.test_sessions, sizes=_sizes(args.size),
                             fps_values=_floats("--fps", args.fps), starts=_floats("--starts", args.starts),
                             detector=args.detector, manual_sessions=args.manual_sessions,
-                            manual_test_sessions=args.manual_test_sessions)
+                            manual_test_sessions=args.manual_test_sessions, window=WindowConfig(fast_s=args.fast_s))
     except ConfigError as exc:
         raise UserInputError(str(exc)) from None
     data = args.data or cache_root(args.cache_dir) / "activity" / "sessions"
@@ -92,6 +117,44 @@ def run_train(args: argparse.Namespace) -> int:
           f"({', '.join(report.test_sessions)})")
     if report.test_sessions:
         print(format_confusion(report.test_score, "FL on held-out sessions (temporal classifier):"))
+    _print_fit(report, path)
+    return 0
+
+
+def run_train_clips(args: argparse.Namespace) -> int:
+    from harvestsim.atomic import check_writable_dir, check_writable_file
+    from harvestsim.errors import ConfigError
+    from harvestsim.parallel import default_jobs
+    from perception.activity.clips import ClipTrainingSpec, train_clip_model
+    from perception.activity.scores import format_confusion
+    from perception.activity.windows import WindowConfig
+    from perception.library import cache_root
+
+    if args.detector not in ("background", "oracle"):
+        raise UserInputError(f"--detector {args.detector!r}: activity training supports background or oracle")
+    try:
+        spec = ClipTrainingSpec(first_seed=args.first_seed, seeds=args.seeds, test_seeds=args.test_seeds,
+                                datasets=tuple(d.strip() for d in args.datasets.split(",") if d.strip()),
+                                detector=args.detector, window=WindowConfig(fast_s=args.fast_s))
+    except ConfigError as exc:
+        raise UserInputError(str(exc)) from None
+    data = args.data or cache_root(args.cache_dir) / "activity" / "clips"
+    check_writable_file(args.out)  # before clips are drawn and perceived
+    check_writable_dir(data)
+    jobs = default_jobs() if args.jobs is None else args.jobs
+    report = train_clip_model(spec, data, seed=args.model_seed, jobs=jobs, progress=not args.no_progress)
+    path = report.model.save(args.out)
+    print(f"fitted on {len(report.fit_sessions)} {'/'.join(spec.datasets)} clips of seeds {spec.fit_seeds[0]}-"
+          f"{spec.fit_seeds[-1]}, held out {len(report.test_sessions)} mixed clips")
+    if report.test_sessions:
+        conf = report.test_score
+        print(format_confusion(conf, "FL on held-out mixed clips (temporal classifier):"))
+        print(f"held-out mixed clips: FL accuracy {100 * conf.accuracy:.1f} %")
+    _print_fit(report, path)
+    return 0
+
+
+def _print_fit(report, path: Path) -> None:
     m = report.model
     cv = m.metadata.get("threshold_cv_balanced_accuracy")
     how = (f"session-grouped CV balanced accuracy {100 * cv:.1f} %" if cv is not None and cv == cv
@@ -99,4 +162,3 @@ def run_train(args: argparse.Namespace) -> int:
     print(f"FL rule: P when P(picking) > {m.threshold:g} ({how}); fit sessions: balanced accuracy "
           f"{100 * report.fit_score.balanced_accuracy:.1f} %")
     print(f"model: {path} (+ {path.with_suffix('.json').name})")
-    return 0

@@ -18,7 +18,8 @@ def register(sub) -> None:
     add_detector_options(p)
     p.add_argument("--classifier", default="temporal",
                    help="FL classifier: temporal (the shipped window classifier: sub-activity, P/NP; default), "
-                        "paper (the calibration's thresholds; needs --calibration), or a model file from "
+                        "clips (the same fitted on paper-preset clips: short clips, frequent switches), paper (the "
+                        "calibration's thresholds; needs --calibration), or a model file from "
                         "`harvestsim activity train`")
     p.add_argument("--calibration", type=Path, default=None,
                    help="calibration JSON from `harvestsim calibrate` (for --classifier paper)")

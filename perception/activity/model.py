@@ -1,6 +1,6 @@
 """``ActivityClassifier``: a window classifier predicting the sub-activity, with P/NP derived from it.
 
-scikit-learn style: ``fit(X, y)`` on window rows (``WINDOW_FEATURE_NAMES``) and ground-truth activity codes
+scikit-learn style: ``fit(X, y)`` on window rows (``WindowConfig.feature_names()``) and ground-truth activity codes
 (``harvestsim.activity.ACTIVITY_CODES``), ``predict_proba`` (distribution over ``SUBACTIVITIES``),
 ``predict_subactivity`` and ``predict`` (FL: P = 1 when P(picking) > ``threshold``, else NP = 0). The default
 estimator is a seeded ``HistGradientBoostingClassifier`` (it takes NaN features natively).
@@ -29,7 +29,7 @@ from harvestsim.activity import ACTIVITY_CODES, MISSING_LABEL, Activity
 from harvestsim.atomic import atomic_open, atomic_write_json
 from harvestsim.errors import ConfigError, UserInputError
 
-from .windows import WINDOW_FEATURE_NAMES, WindowConfig, has_flow_in_window
+from .windows import WindowConfig, has_flow_in_window
 
 MODEL_VERSION = 2  # 2: the joblib file holds the estimator and our quantile bin edges
 SUBACTIVITIES: tuple[str, ...] = tuple(a.value for a in Activity)  # column order of predict_proba
@@ -153,7 +153,7 @@ class ActivityClassifier:
         self.params = {"max_iter": int(max_iter), "learning_rate": float(learning_rate),
                        "max_leaf_nodes": int(max_leaf_nodes), "min_samples_leaf": int(min_samples_leaf),
                        "l2_regularization": float(l2_regularization), "max_bins": int(max_bins)}
-        self.feature_names: tuple[str, ...] = WINDOW_FEATURE_NAMES
+        self.feature_names: tuple[str, ...] = self.window.feature_names()
         self.estimator: HistGradientBoostingClassifier | None = None
         self.classes_: np.ndarray = np.zeros(0, np.int64)
         self.metadata: dict[str, Any] = {}
@@ -263,7 +263,7 @@ class ActivityClassifier:
             names = tuple(meta["feature_names"])
         except (OSError, ValueError, KeyError, TypeError, ConfigError) as exc:
             raise UserInputError(f"{side}: unreadable activity model sidecar ({exc})") from None
-        if meta.get("version") != MODEL_VERSION or names != WINDOW_FEATURE_NAMES:
+        if meta.get("version") != MODEL_VERSION or names != window.feature_names():
             raise UserInputError(f"{path}: activity model was made for other features (version "
                                  f"{meta.get('version')}); retrain it with `harvestsim activity train`")
         try:

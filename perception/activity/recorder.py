@@ -7,7 +7,7 @@ import numpy as np
 
 from ..motion import MorFlow
 from .frame_features import FRAME_FEATURE_NAMES, KINEMATIC_FEATURES, frame_features, kinematic_features
-from .windows import WINDOW_FEATURE_NAMES, TrackWindows, WindowConfig
+from .windows import TrackWindows, WindowConfig
 
 N_SUBACTIVITIES = 6
 KINEMATIC_SPAN_S = 0.3  # box motion is measured against the box this long ago (one frame at 10 fps is too noisy)
@@ -19,24 +19,25 @@ class ActivityRecorder:
     def __init__(self, fps: float, n_frames: int, n_pickers: int, window: WindowConfig | None = None) -> None:
         self.fps = float(fps)
         self.windows = TrackWindows(self.fps, window)
+        n_window = len(self.windows.config.feature_names())
         shape = (n_frames, n_pickers)
         self.mor_height = np.full(shape, np.nan, np.float32)
         self.frame_features = np.full((*shape, len(FRAME_FEATURE_NAMES)), np.nan, np.float32)
-        self.window_features = np.full((*shape, len(WINDOW_FEATURE_NAMES)), np.nan, np.float32)
+        self.window_features = np.full((*shape, n_window), np.nan, np.float32)
         self.activity_proba = np.full((*shape, N_SUBACTIVITIES), np.nan, np.float32)
         self._rows = np.zeros((0, len(FRAME_FEATURE_NAMES)), np.float32)
-        self._win = np.zeros((0, len(WINDOW_FEATURE_NAMES)), np.float32)
+        self._win = np.zeros((0, n_window), np.float32)
         self._heights = np.zeros(0, np.float32)
         self._span = max(1, round(KINEMATIC_SPAN_S * self.fps))
         self._boxes: dict[int, list[tuple[int, np.ndarray]]] = {}
         self._kin = slice(len(FRAME_FEATURE_NAMES) - len(KINEMATIC_FEATURES), len(FRAME_FEATURE_NAMES))
 
     def observe(self, t: int, observations, previous: dict, flows: dict[int, MorFlow]) -> np.ndarray:
-        """Window rows (k, len(WINDOW_FEATURE_NAMES)) for this frame's ``observations`` (TrackObservation list);
+        """Window rows (k, len(window.feature_names())) for this frame's ``observations`` (TrackObservation list);
         ``previous``: last frame's observations by track id; ``flows``: this frame's MOR flow by track id."""
         k = len(observations)
         self._rows = np.empty((k, len(FRAME_FEATURE_NAMES)), np.float32)
-        self._win = np.empty((k, len(WINDOW_FEATURE_NAMES)), np.float32)
+        self._win = np.empty((k, self.window_features.shape[-1]), np.float32)
         self._heights = np.empty(k, np.float32)
         for i, o in enumerate(observations):
             before = previous.get(o.track_id)

@@ -201,7 +201,7 @@ class SessionRows:
         return out
 
 
-class _WindowsOnly:
+class WindowsOnly:
     """A window "classifier" that answers nothing: run_pipeline records windows of these lengths, FL stays -1."""
 
     inputs = "windows"
@@ -224,7 +224,7 @@ def perceive_session(video_dir: str | Path, look: str, detector: str = "backgrou
     from ..pipeline import PipelineConfig, run_pipeline
 
     video = load_video(video_dir)
-    res = run_pipeline(video, PipelineConfig(detector=detector), None if window is None else _WindowsOnly(window),
+    res = run_pipeline(video, PipelineConfig(detector=detector), None if window is None else WindowsOnly(window),
                        progress=False)
     name = Path(video_dir).parent.name
     return SessionRows(name, look, res.fps, res.gt_activity, res.detected, res.mor_height, res.window_features,
@@ -298,19 +298,20 @@ def choose_threshold(sessions: Sequence[SessionRows], seed: int = 0, window: Win
 
 
 def fit_on(sessions: Sequence[SessionRows], seed: int = 0, window: WindowConfig | None = None,
-           metadata: dict | None = None, threshold: float | str = 0.5) -> ActivityClassifier:
+           metadata: dict | None = None, threshold: float | str = 0.5, **params) -> ActivityClassifier:
     """Fit on every session's rows. ``threshold``: P when P(picking) > it; 0.5 by default, the balanced-accuracy
     point by construction of the sample weights (P and NP weigh the same). ``"cv"`` picks it by session-grouped
     cross-validation instead (``choose_threshold``); measured on the shipped recipe it chose 0.8, which was worse
     on held-out sessions (balanced accuracy 0.868 against 0.904 at 0.5): models fitted on two thirds of the
-    sessions are less sure of picking than the final one, so their best threshold does not carry over."""
+    sessions are less sure of picking than the final one, so their best threshold does not carry over. ``params``:
+    estimator settings of ``ActivityClassifier`` (e.g. ``min_samples_leaf``)."""
     info = dict(metadata or {})
     if threshold == "cv":
         threshold, cv_score = choose_threshold(sessions, seed, window)
         info["threshold_rule"] = "max balanced accuracy of out-of-fold P(picking), 3 folds by session"
         info["threshold_cv_balanced_accuracy"] = cv_score
     x, y = stack_rows(sessions)
-    model = ActivityClassifier(window=window, seed=seed, threshold=float(threshold))
+    model = ActivityClassifier(window=window, seed=seed, threshold=float(threshold), **params)
     return model.fit(x, y, metadata=info)
 
 

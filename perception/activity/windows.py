@@ -9,7 +9,9 @@ Features: over the short window (default 1.5 s) the mean and spread of every fra
 (least-squares slope per second) of the motion-energy and posture ones; over the long window (default 6 s) the
 mean of the key ones, and the periodicity of the non-rigid motion energy (autocorrelation peak at lags of 1-3.3 s,
 i.e. 0.3-1 Hz, and the share of its spectrum in that band); detection persistence (share of window frames with
-flow) and track age.
+flow) and track age. With ``fast_s`` > 0 (off by default), also the mean of every frame measurement over the last
+``fast_s`` and its change from the ``2 * fast_s`` before: an activity switch shows there a second before the
+1.5 s window has turned over.
 """
 
 from __future__ import annotations
@@ -52,27 +54,43 @@ _IDX = {k: np.array([FRAME_FEATURE_INDEX[n] for n in names]) for k, names in
         (("ms", _MEAN_STD), ("trend", _TREND), ("lmean", _LONG_MEAN), ("lstd", _LONG_STD), ("now", _CURRENT))}
 _PERIODIC = FRAME_FEATURE_INDEX[PERIODIC_SOURCE]
 _HAS_FLOW = FRAME_FEATURE_INDEX["has_flow"]
+FAST_FEATURE_NAMES: tuple[str, ...] = (*(f"{n}_fast" for n in _MEAN_STD), *(f"{n}_fast_change" for n in _MEAN_STD))
 
 
 @dataclass(frozen=True)
 class WindowConfig:
-    """Window lengths in seconds: ``short_s`` for mean / spread / trend, ``long_s`` for context and periodicity."""
+    """Window lengths in seconds: ``short_s`` for mean / spread / trend, ``long_s`` for context and periodicity,
+    ``fast_s`` for the switch-detecting means (0: none, the shipped default's features)."""
 
     short_s: float = 1.5
     long_s: float = 6.0
+    fast_s: float = 0.0
 
     def __post_init__(self) -> None:
         if not 0.1 <= self.short_s <= 30:
             raise ConfigError(f"window.short_s must be in [0.1, 30] s, got {self.short_s}")
         if not self.short_s <= self.long_s <= 60:
             raise ConfigError(f"window.long_s must be in [short_s, 60] s, got {self.long_s}")
+        if self.fast_s != 0 and not 0.1 <= self.fast_s <= self.long_s / 3:
+            raise ConfigError(f"window.fast_s must be 0 (off) or in [0.1, long_s / 3] s, got {self.fast_s}")
 
     def frames(self, fps: float) -> tuple[int, int]:
         """(short, long) window lengths in frames at ``fps`` (at least 2 and 4)."""
         return max(2, round(self.short_s * fps)), max(4, round(self.long_s * fps))
 
+    def fast_frames(self, fps: float) -> int:
+        """The fast window in frames at ``fps`` (0 when off; else at least 1, and 3 of them fit the long window)."""
+        if not self.fast_s:
+            return 0
+        return max(1, min(round(self.fast_s * fps), self.frames(fps)[1] // 3))
+
+    def feature_names(self) -> tuple[str, ...]:
+        """Column names of the rows ``summarise`` makes with this config."""
+        return WINDOW_FEATURE_NAMES + (FAST_FEATURE_NAMES if self.fast_s else ())
+
     def to_dict(self) -> dict[str, float]:
-        return {"short_s": self.short_s, "long_s": self.long_s}
+        out = {"short_s": self.short_s, "long_s": self.long_s}
+        return {**out, "fast_s": self.fast_s} if self.fast_s else out
 
 
 def _nanmean_std(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -140,17 +158,24 @@ def summarise(times: np.ndarray, rows: np.ndarray, t: int, fps: float, age: int,
     flow_frames = rows[:, _HAS_FLOW] > 0
     seen_short = float(flow_frames[short].sum()) / ks
     seen_long = float(flow_frames.sum()) / kl
-    return np.concatenate([mean, std, trend, lmean, lstd, now,
-                           [acf, share, seen_short, seen_long, min(age, kl) / kl]]).astype(np.float32)
+    parts = [mean, std, trend, lmean, lstd, now, [acf, share, seen_short, seen_long, min(age, kl) / kl]]
+    kf = config.fast_frames(fps)
+    if kf:
+        recent = times > t - kf
+        before = (times > t - 3 * kf) & ~recent
+        fast, _ = _nanmean_std(rows[recent][:, _IDX["ms"]])
+        prior, _ = _nanmean_std(rows[before][:, _IDX["ms"]])
+        parts += [fast, fast - prior]
+    return np.concatenate(parts).astype(np.float32)
 
 
 def window_features(times: np.ndarray, rows: np.ndarray, fps: float, config: WindowConfig | None = None
                     ) -> np.ndarray:
-    """Window rows (m, len(WINDOW_FEATURE_NAMES)) for every frame of one track's stream (``times`` ascending)."""
+    """Window rows (m, len(config.feature_names())) for every frame of one track's stream (``times`` ascending)."""
     cfg = config or WindowConfig()
     times = np.asarray(times, np.int64)
     rows = np.asarray(rows, np.float32)
-    out = np.empty((times.size, len(WINDOW_FEATURE_NAMES)), np.float32)
+    out = np.empty((times.size, len(cfg.feature_names())), np.float32)
     _, kl = cfg.frames(fps)
     start = 0
     for i, t in enumerate(times):

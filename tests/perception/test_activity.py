@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from harvestsim.activity import ACTIVITY_CODES, Activity, ActivitySegment
+from harvestsim.errors import UserInputError
 from perception.activity.frame_features import FRAME_FEATURE_INDEX, FRAME_FEATURE_NAMES
 from perception.activity.model import PICKING_CODE, ActivityClassifier, quantise
 from perception.activity.windows import WINDOW_FEATURE_NAMES, TrackWindows, WindowConfig, window_features
@@ -194,3 +195,77 @@ def test_manual_sessions_are_extra_never_shared_and_film_pickers_carrying_trays(
         TrainingSpec(sessions=501)  # its seeds would run into the manual sessions'
     assert session_scenario(fit[-1]).robots.n_robots == 0
     assert transport_frames(fit[-1]) > 0 and transport_frames(fit[0]) == 0  # the robots serve every tray
+
+
+def test_fast_means_are_causal_streamed_like_batch_and_measure_the_last_fraction_of_a_second() -> None:
+    cfg = WindowConfig(fast_s=0.5)
+    names = cfg.feature_names()
+    assert names[: len(WINDOW_FEATURE_NAMES)] == WINDOW_FEATURE_NAMES and len(names) > len(WINDOW_FEATURE_NAMES)
+    assert WindowConfig().feature_names() == WINDOW_FEATURE_NAMES  # off by default: the shipped model's features
+    times, rows = _stream(80, seed=1)
+    before = window_features(times, rows, fps=10.0, config=cfg)
+    changed = rows.copy()
+    changed[50:] += 5.0
+    np.testing.assert_array_equal(before[:50], window_features(times, changed, fps=10.0, config=cfg)[:50])
+    live = TrackWindows(10.0, cfg)
+    np.testing.assert_array_equal(np.stack([live.push(1, int(t), r) for t, r in zip(times, rows, strict=True)]),
+                                  before)
+    # at frame t: the mean of e_mean over frames t-4..t, and its change from the mean over t-14..t-5
+    k, t = 60, int(times[60])
+    col = FRAME_FEATURE_INDEX["e_mean"]
+    recent, prior = rows[(times > t - 5) & (times <= t), col], rows[(times > t - 15) & (times <= t - 5), col]
+    fast = before[k, names.index("e_mean_fast")]
+    assert fast == pytest.approx(recent.mean(), rel=1e-5)
+    assert before[k, names.index("e_mean_fast_change")] == pytest.approx(recent.mean() - prior.mean(), rel=1e-4)
+
+
+def test_fast_window_bounds_are_checked() -> None:
+    from harvestsim.errors import ConfigError
+
+    assert WindowConfig(fast_s=0.5).fast_frames(10.0) == 5 and WindowConfig().fast_frames(10.0) == 0
+    for bad in (0.05, 2.5, float("nan")):  # 3 fast windows must fit the 6 s long window
+        with pytest.raises(ConfigError, match="fast_s"):
+            WindowConfig(fast_s=bad)
+
+
+def test_a_fast_window_model_saves_and_loads_with_its_features(tmp_path: Path) -> None:
+    cfg = WindowConfig(fast_s=0.5)
+    x, y = _toy_data()
+    x = np.hstack([x, np.random.default_rng(0).normal(size=(x.shape[0], len(cfg.feature_names()) - x.shape[1]))])
+    model = ActivityClassifier(window=cfg, max_iter=10, min_samples_leaf=20).fit(x, y)
+    back = ActivityClassifier.load(model.save(tmp_path / "fast.joblib"))
+    assert back.window == cfg and back.feature_names == cfg.feature_names()
+    np.testing.assert_array_equal(back.predict_proba(x), model.predict_proba(x))
+    with pytest.raises(UserInputError, match="window features"):
+        back.predict(x[:, : len(WINDOW_FEATURE_NAMES)])  # rows without the fast means are refused
+
+
+def test_clip_model_fits_on_its_seeds_scores_the_next_ones_mixed_clips_and_reuses_the_draws(tmp_path: Path) -> None:
+    from perception.activity.clips import ClipTrainingSpec, clip_set_dir, train_clip_model
+
+    spec = ClipTrainingSpec(first_seed=7, seeds=1, test_seeds=1, datasets=("mixed", "picking"), videos_per_dataset=1,
+                            frame_range=(20, 20), detector="oracle", min_samples_leaf=5, max_iter=5)
+    assert spec.fit_seeds == (7,) and spec.held_out_seeds == (8,)
+    report = train_clip_model(spec, tmp_path, jobs=1, progress=False)
+    assert {n.split("/")[1] for n in report.fit_sessions} == {"picking", "mixed"}
+    assert report.test_sessions and all(n.startswith("seed8/mixed/") for n in report.test_sessions)
+    model = report.model
+    assert model.feature_names == spec.window.feature_names() and model.metadata["training_rows"] > 0
+    assert model.metadata["training_data"]["fit_seeds"] == [7]
+    assert 0.0 <= report.test_score.accuracy <= 1.0
+    assert not clip_set_dir(tmp_path, 8, "picking", spec).exists()  # held-out seeds: mixed only
+    stamp = (clip_set_dir(tmp_path, 7, "mixed", spec) / "summary.json").stat().st_mtime_ns
+    again = train_clip_model(spec, tmp_path, jobs=1, progress=False)
+    assert (clip_set_dir(tmp_path, 7, "mixed", spec) / "summary.json").stat().st_mtime_ns == stamp  # drawn once
+    x = np.random.default_rng(0).normal(size=(5, len(model.feature_names)))
+    np.testing.assert_array_equal(again.model.predict_proba(x), model.predict_proba(x))  # same seed, same model
+
+
+def test_cli_train_clips_refuses_bad_values_in_one_line(tmp_path: Path, capsys) -> None:
+    from harvestsim.cli import main
+
+    rc = main(["activity", "train-clips", "--out", str(tmp_path / "m.joblib"), "--fast-s", "3",
+               "--data", str(tmp_path / "d")])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and "fast_s" in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "d").exists()

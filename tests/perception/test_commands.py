@@ -69,3 +69,17 @@ def test_reproduce_paper_report_on_tiny_dataset(tmp_path: Path, make_toy_video) 
     # the shipped activity model scores the same mixed frames the threshold rows score
     assert res.scores["activity"].fl.n + res.scores["activity"].fl.n_missing == 2 * 12 * 2
     assert "Shipped activity model" in text
+    # the shipped clip model scores the same frames; the report says which clip sets it was fitted on
+    clips = res.scores["activity-clips"].fl
+    assert clips.n + clips.n_missing == 2 * 12 * 2 and np.isfinite(clips.accuracy)
+    assert "fitted on paper-preset clips of other seeds" in text and "given with `--data`" in text
+
+
+def test_clip_model_note_flags_a_set_it_was_fitted_on() -> None:
+    from perception.activity.default import load_activity_model
+    from perception.paper import clip_model_note
+
+    model = load_activity_model("clips")
+    fitted = model.metadata["training_data"]["fit_seeds"]
+    assert 0 not in fitted and "never fitted on" in clip_model_note(model, 0)
+    assert "no test" in clip_model_note(model, fitted[0])
