@@ -30,7 +30,6 @@ def register(sub) -> None:
                    help="extra held-out sessions without robots (default 0)")
     p.add_argument("--minutes", type=positive_float, default=4.0, help="minutes per session (default 4)")
     p.add_argument("--seed", type=non_negative_int, default=100, help="first session's world seed (default 100)")
-    p.add_argument("--model-seed", type=non_negative_int, default=0, help="estimator seed (default 0)")
     p.add_argument("--looks", default="polytunnel,orchard", help="comma-separated looks (default both)")
     p.add_argument("--size", default="640x480,320x240,160x120,640x480",
                    help="render sizes WIDTHxHEIGHT, comma-separated; one listed twice gets twice the sessions "
@@ -41,12 +40,7 @@ def register(sub) -> None:
                    help="metres from the camera the pickers start within, cycled: near / mid / far (default 4,12,20)")
     p.add_argument("--fast-s", type=non_negative_float, default=0.0,
                    help="seconds of the switch-detecting fast means (default 0: the shipped model's features)")
-    p.add_argument("--detector", default="background", help="ODM: background (default) or oracle")
-    p.add_argument("--data", type=Path, default=None,
-                   help="where sessions are rendered and reused (default: the cache's activity/sessions)")
-    p.add_argument("--cache-dir", type=Path, default=None, help="cache directory (default $HARVESTSIM_CACHE_DIR)")
-    p.add_argument("--jobs", type=positive_int, default=None, help="worker processes (default: cores, at most 4)")
-    p.add_argument("--no-progress", action="store_true")
+    _add_fit_options(p, "sessions are rendered", "sessions")
     p.set_defaults(handler=run_train)
     c = act.add_parser("train-clips", help="draw paper-preset clips, perceive them, fit and score the classifier",
                        description="Fit the temporal classifier on paper-preset picking / unloading / mixed clips "
@@ -61,14 +55,21 @@ def register(sub) -> None:
                    help="comma-separated paper-preset sets to fit on: mixed, picking, unloading (default mixed)")
     c.add_argument("--fast-s", type=non_negative_float, default=0.5,
                    help="seconds of the switch-detecting fast means (default 0.5; 0 = the default model's features)")
-    c.add_argument("--detector", default="background", help="ODM: background (default) or oracle")
-    c.add_argument("--model-seed", type=non_negative_int, default=0, help="estimator seed (default 0)")
-    c.add_argument("--data", type=Path, default=None,
-                   help="where clip sets are drawn and reused (default: the cache's activity/clips)")
-    c.add_argument("--cache-dir", type=Path, default=None, help="cache directory (default $HARVESTSIM_CACHE_DIR)")
-    c.add_argument("--jobs", type=positive_int, default=None, help="worker processes (default: cores, at most 4)")
-    c.add_argument("--no-progress", action="store_true")
+    _add_fit_options(c, "clip sets are drawn", "clips")
     c.set_defaults(handler=run_train_clips)
+
+
+def _add_fit_options(parser, what: str, subdir: str) -> None:
+    """The options both trainings share (``_fit`` reads them)."""
+    parser.add_argument("--detector", default="background", help="ODM: background (default) or oracle")
+    parser.add_argument("--model-seed", type=non_negative_int, default=0, help="estimator seed (default 0)")
+    parser.add_argument("--data", type=Path, default=None,
+                        help=f"where {what} and reused (default: the cache's activity/{subdir})")
+    parser.add_argument("--cache-dir", type=Path, default=None,
+                        help="cache directory (default $HARVESTSIM_CACHE_DIR)")
+    parser.add_argument("--jobs", type=positive_int, default=None,
+                        help="worker processes (default: cores, at most 4)")
+    parser.add_argument("--no-progress", action="store_true")
 
 
 def _sizes(text: str) -> tuple[tuple[int, int], ...]:
@@ -85,34 +86,39 @@ def _floats(option: str, text: str) -> tuple[float, ...]:
         raise UserInputError(f"{option} {text!r}: expected comma-separated numbers") from None
 
 
-def run_train(args: argparse.Namespace) -> int:
+def _fit(args: argparse.Namespace, make_spec, subdir: str, train):
+    """What both trainings share: check the detector and outputs, build the spec (a bad value: one line), render
+    and perceive under ``--data`` (default: the cache's ``activity/SUBDIR``), fit, save; (spec, report, path)."""
     from harvestsim.atomic import check_writable_dir, check_writable_file
     from harvestsim.errors import ConfigError
     from harvestsim.parallel import default_jobs
-    from perception.activity.scores import format_confusion
-    from perception.activity.training import TrainingSpec, train_activity_model
-    from perception.activity.windows import WindowConfig
     from perception.library import cache_root
 
     if args.detector not in ("background", "oracle"):
         raise UserInputError(f"--detector {args.detector!r}: activity training supports background or oracle")
-    if args.jobs is not None and args.jobs < 1:
-        raise UserInputError(f"--jobs must be >= 1 (got {args.jobs})")
-    looks = tuple(s.strip() for s in args.looks.split(",") if s.strip())
     try:
-        spec = TrainingSpec(sessions=args.sessions, minutes=args.minutes, seed=args.seed, looks=looks,
-                            test_sessions=args.test_sessions, sizes=_sizes(args.size),
-                            fps_values=_floats("--fps", args.fps), starts=_floats("--starts", args.starts),
-                            detector=args.detector, manual_sessions=args.manual_sessions,
-                            manual_test_sessions=args.manual_test_sessions, window=WindowConfig(fast_s=args.fast_s))
+        spec = make_spec()
     except ConfigError as exc:
         raise UserInputError(str(exc)) from None
-    data = args.data or cache_root(args.cache_dir) / "activity" / "sessions"
-    check_writable_file(args.out)  # before sessions are rendered and perceived
+    data = args.data or cache_root(args.cache_dir) / "activity" / subdir
+    check_writable_file(args.out)  # before anything is rendered and perceived
     check_writable_dir(data)
     jobs = default_jobs() if args.jobs is None else args.jobs
-    report = train_activity_model(spec, data, seed=args.model_seed, jobs=jobs, progress=not args.no_progress)
-    path = report.model.save(args.out)
+    report = train(spec, data, seed=args.model_seed, jobs=jobs, progress=not args.no_progress)
+    return spec, report, report.model.save(args.out)
+
+
+def run_train(args: argparse.Namespace) -> int:
+    from perception.activity.scores import format_confusion
+    from perception.activity.training import TrainingSpec, train_activity_model
+    from perception.activity.windows import WindowConfig
+
+    looks = tuple(s.strip() for s in args.looks.split(",") if s.strip())
+    _, report, path = _fit(args, lambda: TrainingSpec(
+        sessions=args.sessions, minutes=args.minutes, seed=args.seed, looks=looks, test_sessions=args.test_sessions,
+        sizes=_sizes(args.size), fps_values=_floats("--fps", args.fps), starts=_floats("--starts", args.starts),
+        detector=args.detector, manual_sessions=args.manual_sessions, manual_test_sessions=args.manual_test_sessions,
+        window=WindowConfig(fast_s=args.fast_s)), "sessions", train_activity_model)
     print(f"fitted on {len(report.fit_sessions)} sessions, held out {len(report.test_sessions)} "
           f"({', '.join(report.test_sessions)})")
     if report.test_sessions:
@@ -122,28 +128,14 @@ def run_train(args: argparse.Namespace) -> int:
 
 
 def run_train_clips(args: argparse.Namespace) -> int:
-    from harvestsim.atomic import check_writable_dir, check_writable_file
-    from harvestsim.errors import ConfigError
-    from harvestsim.parallel import default_jobs
     from perception.activity.clips import ClipTrainingSpec, train_clip_model
     from perception.activity.scores import format_confusion
     from perception.activity.windows import WindowConfig
-    from perception.library import cache_root
 
-    if args.detector not in ("background", "oracle"):
-        raise UserInputError(f"--detector {args.detector!r}: activity training supports background or oracle")
-    try:
-        spec = ClipTrainingSpec(first_seed=args.first_seed, seeds=args.seeds, test_seeds=args.test_seeds,
-                                datasets=tuple(d.strip() for d in args.datasets.split(",") if d.strip()),
-                                detector=args.detector, window=WindowConfig(fast_s=args.fast_s))
-    except ConfigError as exc:
-        raise UserInputError(str(exc)) from None
-    data = args.data or cache_root(args.cache_dir) / "activity" / "clips"
-    check_writable_file(args.out)  # before clips are drawn and perceived
-    check_writable_dir(data)
-    jobs = default_jobs() if args.jobs is None else args.jobs
-    report = train_clip_model(spec, data, seed=args.model_seed, jobs=jobs, progress=not args.no_progress)
-    path = report.model.save(args.out)
+    spec, report, path = _fit(args, lambda: ClipTrainingSpec(
+        first_seed=args.first_seed, seeds=args.seeds, test_seeds=args.test_seeds,
+        datasets=tuple(d.strip() for d in args.datasets.split(",") if d.strip()), detector=args.detector,
+        window=WindowConfig(fast_s=args.fast_s)), "clips", train_clip_model)
     print(f"fitted on {len(report.fit_sessions)} {'/'.join(spec.datasets)} clips of seeds {spec.fit_seeds[0]}-"
           f"{spec.fit_seeds[-1]}, held out {len(report.test_sessions)} mixed clips")
     if report.test_sessions:
