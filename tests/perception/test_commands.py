@@ -76,10 +76,12 @@ def test_reproduce_paper_report_on_tiny_dataset(tmp_path: Path, make_toy_video) 
 
 
 def test_clip_model_note_flags_a_set_it_was_fitted_on() -> None:
-    from perception.activity.default import load_activity_model
+    from perception.activity.default import load_activity_model, make_classifier
     from perception.paper import clip_model_note
 
     model = load_activity_model("clips")
+    assert make_classifier("clips") is model and model.window.fast_s > 0  # `--classifier clips`, fast means on
+    assert model.feature_names == model.window.feature_names()
     fitted = model.metadata["training_data"]["fit_seeds"]
     assert 0 not in fitted and "never fitted on" in clip_model_note(model, 0)
     assert "no test" in clip_model_note(model, fitted[0])
