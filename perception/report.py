@@ -126,15 +126,17 @@ def figure_timelines(results: list[VideoPerception], path: Path, max_videos: int
     """Fig. 6: per picker the ground truth, FL and BFL labels over frames (P=1, NP=0, gap = missing)."""
     rows = [(r, j) for r in results[:max_videos] for j in range(r.fl.shape[1])]
     fig, axes = plt.subplots(len(rows), 1, figsize=(12, 1.4 * len(rows) + 0.6), squeeze=False)
-    for ax, (r, j) in zip(axes[:, 0], rows, strict=True):
+    tracks = ((2, "k", "truth"), (1, "tab:blue", "FL"), (0, "tab:orange", "BFL"))  # (row from the bottom, ...)
+    for k, (ax, (r, j)) in enumerate(zip(axes[:, 0], rows, strict=True)):
         t = np.arange(r.fl.shape[0])
-        for series, offset, color, name in ((r.gt_class[:, j], 2.4, "k", "truth"), (r.fl[:, j], 1.2, "tab:blue", "FL"),
-                                            (r.bfl[:, j], 0.0, "tab:orange", "BFL")):
-            y = np.where(series >= 0, series + offset, np.nan).astype(float)
+        for (level, color, name), series in zip(tracks, (r.gt_class[:, j], r.fl[:, j], r.bfl[:, j]), strict=True):
+            y = np.where(series >= 0, series + 1.6 * level, np.nan).astype(float)
             ax.step(t, y, where="post", color=color, label=name)
-        ax.set_yticks([0, 1, 1.2, 2.2, 2.4, 3.4], ["NP", "P", "NP", "P", "NP", "P"], fontsize=6)
+        ax.set_yticks([1.6 * lv + v for lv in (0, 1, 2) for v in (0, 1)], ["NP", "P"] * 3, fontsize=6)
+        ax.set_ylim(-0.3, 1.6 * 2 + 1.3)
         ax.set_ylabel(f"{r.name}\npicker {j}", fontsize=7)
-        ax.legend(fontsize=6, loc="upper right", ncol=3)
+        if k == 0:  # one legend, above the first panel, covering no line
+            ax.legend(fontsize=7, loc="lower right", bbox_to_anchor=(1.0, 1.0), ncol=3, frameon=False)
     axes[-1, 0].set_xlabel("frame")
     fig.suptitle("Fig. 6 — FL / BFL timelines (proposed thresholds)")
     fig.tight_layout()
