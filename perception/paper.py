@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -53,7 +54,12 @@ def ensure_dataset(data: Path | None, out_dir: Path, seed: int) -> Path:
         return target
     from harvestsim.video.datasets import generate_paper_dataset  # the renderer is only needed when generating
 
-    generate_paper_dataset(target, seed=seed)
+    partial = out_dir / "data.partial"  # drawn apart, then renamed: no half-drawn or stale clips under data/
+    shutil.rmtree(partial, ignore_errors=True)
+    generate_paper_dataset(partial, seed=seed)
+    if target.exists():
+        shutil.rmtree(target)  # an older or interrupted draw of ours (no summary.json)
+    partial.rename(target)
     return target
 
 
