@@ -14,12 +14,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-
 from harvestsim.errors import ConfigError
 
-from .scores import fl_confusion
-from .training import SessionRows, TrainReport, WindowsOnly, confusion_of, fit_on, renderer_fingerprint
+from .training import SessionRows, TrainReport, WindowsOnly, fit_and_score, renderer_fingerprint
 from .windows import WindowConfig
 
 CLIP_DATASETS = ("picking", "unloading", "mixed")
@@ -106,12 +103,7 @@ def train_clip_model(spec: ClipTrainingSpec, data_dir: str | Path, seed: int = 0
            [(s, ("mixed",), spec, root) for s in spec.held_out_seeds]
     per_seed = run_jobs(perceive_clip_set, args, jobs=jobs, desc="paper-preset clip sets", progress=progress,
                         unit="seed")
-    fit_rows = [r for rows in per_seed[: spec.seeds] for r in rows]
-    test_rows = [r for rows in per_seed[spec.seeds :] for r in rows]
-    model = fit_on(fit_rows, seed, spec.window, {"training_data": spec.describe()},
-                   min_samples_leaf=spec.min_samples_leaf, max_iter=spec.max_iter)
-    fit_score = confusion_of(fit_rows, model)
-    test_score = confusion_of(test_rows, model) if test_rows else fl_confusion(np.zeros(0), np.zeros(0))
-    model.metadata["held_out_score"] = test_score.as_dict()
-    model.metadata["fit_balanced_accuracy"] = fit_score.balanced_accuracy
-    return TrainReport(model, fit_score, test_score, tuple(r.name for r in fit_rows), tuple(r.name for r in test_rows))
+    return fit_and_score([r for rows in per_seed[: spec.seeds] for r in rows],
+                         [r for rows in per_seed[spec.seeds :] for r in rows], seed, spec.window,
+                         {"training_data": spec.describe()}, min_samples_leaf=spec.min_samples_leaf,
+                         max_iter=spec.max_iter)

@@ -320,8 +320,14 @@ def train_activity_model(spec: TrainingSpec, data_dir: str | Path, seed: int = 0
     """Render + perceive the spec's sessions under ``data_dir``, fit on the fit split, score both splits."""
     fit_specs, test_specs = spec.split()
     sessions = build_sessions([*fit_specs, *test_specs], data_dir, spec.detector, spec.window, jobs, progress)
-    fit_rows, test_rows = sessions[: len(fit_specs)], sessions[len(fit_specs) :]
-    model = fit_on(fit_rows, seed, spec.window, {"training_data": spec.describe()})
+    return fit_and_score(sessions[: len(fit_specs)], sessions[len(fit_specs) :], seed, spec.window,
+                         {"training_data": spec.describe()})
+
+
+def fit_and_score(fit_rows: Sequence[SessionRows], test_rows: Sequence[SessionRows], seed: int,
+                  window: WindowConfig, metadata: dict, **params) -> TrainReport:
+    """Fit on ``fit_rows`` (``fit_on``), score both splits, record the held-out score in the model's metadata."""
+    model = fit_on(fit_rows, seed, window, metadata, **params)
     fit_score = confusion_of(fit_rows, model)
     test_score = confusion_of(test_rows, model) if test_rows else fl_confusion(np.zeros(0), np.zeros(0))
     model.metadata["held_out_score"] = test_score.as_dict()
