@@ -4,13 +4,14 @@ env's.
 
 Run: ``.venv/bin/python -m benchmarks.vector_env`` (not a timed test; minutes). Targets (issue 14, 2 cores):
 >= 1 M env-steps/s aggregate at the best N with ``confusion``, >= 300 k with ``replay``, >= 30x our single env.
-Rates are the best of ``--repeats`` runs (the least disturbed: the machine is shared). ``--episodes 0`` skips the
-tests, ``--sizes 4096 --sources confusion`` times a subset.
+Rates are the best of ``--repeats`` runs (the least disturbed: the machine is shared), each over whole episodes.
+``--episodes 0`` skips the tests, ``--sizes 4096 --sources confusion`` times a subset.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import time
 import tracemalloc
 from pathlib import Path
@@ -30,14 +31,20 @@ from harvestsim.atomic import atomic_write_json, check_writable_file
 DIST_KEYS = ("latency_mean_s", "picker_efficiency", "false_dispatches")
 
 
-def vector_rate(env: TrayDispatchVectorEnv, steps: int, repeats: int) -> float:
-    """Aggregate env-steps/s of ``env.step`` with a fixed valid action (autoresets included), best of repeats."""
-    env.reset(seed=0)
+def vector_rate(env: TrayDispatchVectorEnv, env_steps: int, repeats: int) -> float:
+    """Aggregate env-steps/s of ``env.step`` with a fixed valid action, best of repeats. Each timed run starts at a
+    reset and covers whole episodes (about ``env_steps`` env-steps, at least one episode): a step's cost changes
+    through a shift (trays fill, pickers wait and walk to the station). Before 2026-12-17 large N timed only the
+    first ~150 steps of 720 (at N = 4096, one run: confusion 1.22x, replay 0.87x the whole-episode rate)."""
+    per_episode = math.ceil(env.episode_s / env.reference.decision_interval_s - 1e-9)
+    steps = per_episode * max(1, round(env_steps / (env.num_envs * per_episode)))
     action = np.zeros((env.num_envs, env.n_robots), np.int64)
-    for _ in range(3):
+    env.reset(seed=0)
+    for _ in range(3):  # compile and warm the kernels
         env.step(action)
     best = np.inf
-    for _ in range(repeats):
+    for rep in range(repeats):
+        env.reset(seed=rep)
         start = time.perf_counter()
         for _ in range(steps):
             env.step(action)
@@ -110,7 +117,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", default="64,256,1024,4096", help="comma-separated num_envs")
     parser.add_argument("--sources", default="confusion,replay")
-    parser.add_argument("--env-steps", type=int, default=200_000, help="env-steps per timed vector run")
+    parser.add_argument("--env-steps", type=int, default=200_000,
+                        help="env-steps per timed vector run, rounded to whole episodes (at least one)")
     parser.add_argument("--repeats", type=int, default=3, help="best of N (least disturbed) runs")
     parser.add_argument("--threads", type=int, default=None, help="numba threads (default: one per core)")
     parser.add_argument("--episodes", type=int, default=200,
@@ -136,7 +144,7 @@ def main() -> None:
         for n in tqdm(sizes, desc=f"vector env, {s}", unit="size", leave=False):
             tracemalloc.start()
             env = TrayDispatchVectorEnv(n, scenario="polytunnel", obs_source=s, num_threads=args.threads, copy=True)
-            rate = vector_rate(env, max(5, args.env_steps // n), args.repeats)
+            rate = vector_rate(env, args.env_steps, args.repeats)
             peak = tracemalloc.get_traced_memory()[1]
             tracemalloc.stop()
             rows.append({"source": s, "num_envs": n, "steps_per_s": rate, "x_cartpole": rate / cart,

@@ -40,6 +40,10 @@ def register(sub) -> None:
                    help="metres from the camera the pickers start within, cycled: near / mid / far (default 4,12,20)")
     p.add_argument("--fast-s", type=non_negative_float, default=0.0,
                    help="seconds of the switch-detecting fast means (default 0: the shipped model's features)")
+    _add_weighting(p, "pnp", "P and NP halves, as in the shipped model")
+    p.add_argument("--threshold", type=_threshold, default=0.5,
+                   help="P(picking) threshold: a number in (0, 1) (default 0.5, as shipped), cv (best out-of-fold "
+                        "balanced accuracy) or cv-pick-idle (out-of-fold picking and idle accuracies equal)")
     _add_fit_options(p, "sessions are rendered", "sessions")
     p.set_defaults(handler=run_train)
     c = act.add_parser("train-clips", help="draw paper-preset clips, perceive them, fit and score the classifier",
@@ -55,6 +59,7 @@ def register(sub) -> None:
                    help="comma-separated paper-preset sets to fit on: mixed, picking, unloading (default mixed)")
     c.add_argument("--fast-s", type=non_negative_float, default=0.5,
                    help="seconds of the switch-detecting fast means (default 0.5; 0 = the default model's features)")
+    _add_weighting(c, "pnp", "P and NP halves, as in the shipped clips model")
     _add_fit_options(c, "clip sets are drawn", "clips")
     c.set_defaults(handler=run_train_clips)
 
@@ -70,6 +75,20 @@ def _add_fit_options(parser, what: str, subdir: str) -> None:
     parser.add_argument("--jobs", type=positive_int, default=None,
                         help="worker processes (default: cores, at most 4)")
     parser.add_argument("--no-progress", action="store_true")
+
+
+def _add_weighting(parser, default: str, why: str) -> None:
+    # checked by the training spec (perception.activity.weighting.WEIGHTINGS): importing it here would load
+    # perception for every command's --help
+    parser.add_argument("--weighting", default=default,
+                        help=f"how the fit weighs the sub-activities: subactivity or pnp (default {default}: {why})")
+
+
+def _threshold(text: str) -> float | str:
+    try:
+        return float(text)
+    except ValueError:
+        return text  # a rule name, checked by the training spec
 
 
 def _sizes(text: str) -> tuple[tuple[int, int], ...]:
@@ -118,7 +137,8 @@ def run_train(args: argparse.Namespace) -> int:
         sessions=args.sessions, minutes=args.minutes, seed=args.seed, looks=looks, test_sessions=args.test_sessions,
         sizes=_sizes(args.size), fps_values=_floats("--fps", args.fps), starts=_floats("--starts", args.starts),
         detector=args.detector, manual_sessions=args.manual_sessions, manual_test_sessions=args.manual_test_sessions,
-        window=WindowConfig(fast_s=args.fast_s)), "sessions", train_activity_model)
+        window=WindowConfig(fast_s=args.fast_s), weighting=args.weighting, threshold=args.threshold), "sessions",
+        train_activity_model)
     print(f"fitted on {len(report.fit_sessions)} sessions, held out {len(report.test_sessions)} "
           f"({', '.join(report.test_sessions)})")
     if report.test_sessions:
@@ -135,7 +155,7 @@ def run_train_clips(args: argparse.Namespace) -> int:
     spec, report, path = _fit(args, lambda: ClipTrainingSpec(
         first_seed=args.first_seed, seeds=args.seeds, test_seeds=args.test_seeds,
         datasets=tuple(d.strip() for d in args.datasets.split(",") if d.strip()), detector=args.detector,
-        window=WindowConfig(fast_s=args.fast_s)), "clips", train_clip_model)
+        window=WindowConfig(fast_s=args.fast_s), weighting=args.weighting), "clips", train_clip_model)
     print(f"fitted on {len(report.fit_sessions)} {'/'.join(spec.datasets)} clips of seeds {spec.fit_seeds[0]}-"
           f"{spec.fit_seeds[-1]}, held out {len(report.test_sessions)} mixed clips")
     if report.test_sessions:
@@ -149,8 +169,8 @@ def run_train_clips(args: argparse.Namespace) -> int:
 def _print_fit(report, path: Path) -> None:
     m = report.model
     cv = m.metadata.get("threshold_cv_balanced_accuracy")
-    how = (f"session-grouped CV balanced accuracy {100 * cv:.1f} %" if cv is not None and cv == cv
-           else "P and NP weigh the same in the fit")
+    rule = m.metadata.get("threshold_rule", f"where the {m.weighting} weighting of the fit puts the decision")
+    how = f"{rule}; out-of-fold balanced accuracy {100 * cv:.1f} %" if cv is not None and cv == cv else rule
     print(f"FL rule: P when P(picking) > {m.threshold:g} ({how}); fit sessions: balanced accuracy "
           f"{100 * report.fit_score.balanced_accuracy:.1f} %")
     print(f"model: {path} (+ {path.with_suffix('.json').name})")

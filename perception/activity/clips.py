@@ -17,6 +17,7 @@ from pathlib import Path
 from harvestsim.errors import ConfigError
 
 from .training import SessionRows, TrainReport, WindowsOnly, fit_and_score, renderer_fingerprint
+from .weighting import WEIGHTINGS
 from .windows import WindowConfig
 
 CLIP_DATASETS = ("picking", "unloading", "mixed")
@@ -38,8 +39,11 @@ class ClipTrainingSpec:
     window: WindowConfig = field(default_factory=lambda: WindowConfig(fast_s=0.5))
     min_samples_leaf: int = 200
     max_iter: int = 150
+    weighting: str = "pnp"  # the shipped clip model's: P and NP halves (perception.activity.weighting)
 
     def __post_init__(self) -> None:
+        if self.weighting not in WEIGHTINGS:
+            raise ConfigError(f"clip training weighting {self.weighting!r}: one of {', '.join(WEIGHTINGS)}")
         if self.first_seed < 0 or self.seeds < 1 or self.test_seeds < 0:
             raise ConfigError(f"clip training needs first_seed >= 0, seeds >= 1, test_seeds >= 0 (got "
                               f"{self.first_seed}, {self.seeds}, {self.test_seeds})")
@@ -61,7 +65,7 @@ class ClipTrainingSpec:
                 "held_out_seeds": list(self.held_out_seeds), "datasets": list(self.datasets),
                 "held_out_datasets": ["mixed"], "videos_per_dataset": self.videos_per_dataset,
                 "frame_range": list(self.frame_range), "detector": self.detector, "window": self.window.to_dict(),
-                "min_samples_leaf": self.min_samples_leaf, "max_iter": self.max_iter}
+                "min_samples_leaf": self.min_samples_leaf, "max_iter": self.max_iter, "weighting": self.weighting}
 
 
 def clip_set_dir(root: str | Path, seed: int, kind: str, spec: ClipTrainingSpec) -> Path:
@@ -106,4 +110,4 @@ def train_clip_model(spec: ClipTrainingSpec, data_dir: str | Path, seed: int = 0
     return fit_and_score([r for rows in per_seed[: spec.seeds] for r in rows],
                          [r for rows in per_seed[spec.seeds :] for r in rows], seed, spec.window,
                          {"training_data": spec.describe()}, min_samples_leaf=spec.min_samples_leaf,
-                         max_iter=spec.max_iter)
+                         max_iter=spec.max_iter, weighting=spec.weighting)

@@ -5,9 +5,10 @@ scikit-learn style: ``fit(X, y)`` on window rows (``WindowConfig.feature_names()
 ``predict_subactivity`` and ``predict`` (FL: P = 1 when P(picking) > ``threshold``, else NP = 0). The default
 estimator is a seeded ``HistGradientBoostingClassifier`` (it takes NaN features natively).
 
-Sample weights: picking frames together weigh as much as all not-picking frames, and the not-picking weight is
-split equally over the NP sub-activities present (idle frames are rare, walking ones common), so every
-sub-activity counts and ``threshold`` = 0.5 is the balanced-accuracy operating point of the P/NP decision.
+Sample weights (``weighting``, ``perception.activity.weighting``): by default (``pnp``) picking frames together weigh
+as much as all not-picking frames, and the not-picking weight is split equally over the NP sub-activities present,
+so ``threshold`` = 0.5 is the balanced-accuracy point of the P/NP decision; ``subactivity`` weighs every
+sub-activity the same (rare idle frames as much as the many picking ones).
 
 Saved whole: the estimator with joblib (``PATH``) and a JSON sidecar (``PATH`` with ``.json``: feature names,
 windows, version, threshold, training data description, scores). Inference never reads ground truth.
@@ -25,31 +26,16 @@ import numpy as np
 from sklearn.ensemble import HistGradientBoostingClassifier
 from threadpoolctl import threadpool_limits
 
-from harvestsim.activity import ACTIVITY_CODES, MISSING_LABEL, Activity
+from harvestsim.activity import MISSING_LABEL, Activity
 from harvestsim.atomic import atomic_open, atomic_write_json
 from harvestsim.errors import ConfigError, UserInputError
 
+from .weighting import PICKING_CODE, WEIGHTINGS, balanced_weights
 from .windows import WindowConfig, has_flow_in_window
 
 MODEL_VERSION = 2  # 2: the joblib file holds the estimator and our quantile bin edges
 SUBACTIVITIES: tuple[str, ...] = tuple(a.value for a in Activity)  # column order of predict_proba
-PICKING_CODE = ACTIVITY_CODES[Activity.PICKING]
 N_CLASSES = len(SUBACTIVITIES)
-
-
-def balanced_weights(y: np.ndarray) -> np.ndarray:
-    """Per-row weights: P and NP halves equal, NP split equally over its sub-activities present."""
-    y = np.asarray(y)
-    w = np.zeros(y.size, np.float64)
-    is_p = y == PICKING_CODE
-    np_codes = [c for c in np.unique(y) if c != PICKING_CODE]
-    p_share = 0.5 if is_p.any() and np_codes else 1.0
-    if is_p.any():
-        w[is_p] = p_share / is_p.sum()
-    for c in np_codes:
-        sel = y == c
-        w[sel] = (1.0 - p_share) / len(np_codes) / sel.sum()
-    return w * y.size  # mean weight 1
 
 
 def quantile_edges(X: np.ndarray, max_bins: int) -> list[np.ndarray]:
@@ -141,15 +127,18 @@ class ActivityClassifier:
 
     def __init__(self, window: WindowConfig | None = None, seed: int = 0, threshold: float = 0.5,
                  max_iter: int = 80, learning_rate: float = 0.05, max_leaf_nodes: int = 8,
-                 min_samples_leaf: int = 300, l2_regularization: float = 10.0, max_bins: int = 255) -> None:
+                 min_samples_leaf: int = 300, l2_regularization: float = 10.0, max_bins: int = 255,
+                 weighting: str = "pnp") -> None:
         if not 0 < threshold < 1:
             raise ConfigError(f"activity classifier threshold must be in (0, 1), got {threshold}")
         if max_iter < 1 or max_leaf_nodes < 2 or min_samples_leaf < 1 or learning_rate <= 0 or \
                 not 2 <= max_bins <= 255:
             raise ConfigError("activity classifier: max_iter >= 1, max_leaf_nodes >= 2, min_samples_leaf >= 1, "
                               "learning_rate > 0 and max_bins in [2, 255] are required")
+        if weighting not in WEIGHTINGS:
+            raise ConfigError(f"activity classifier weighting {weighting!r}: one of {', '.join(WEIGHTINGS)}")
         self.window = window or WindowConfig()
-        self.seed, self.threshold = int(seed), float(threshold)
+        self.seed, self.threshold, self.weighting = int(seed), float(threshold), str(weighting)
         self.params = {"max_iter": int(max_iter), "learning_rate": float(learning_rate),
                        "max_leaf_nodes": int(max_leaf_nodes), "min_samples_leaf": int(min_samples_leaf),
                        "l2_regularization": float(l2_regularization), "max_bins": int(max_bins)}
@@ -178,7 +167,7 @@ class ActivityClassifier:
         self.edges = quantile_edges(X, self.params["max_bins"])
         # one OpenMP thread: on a shared 2-core machine its spinning threads made fits ~100x slower
         with threadpool_limits(1, user_api="openmp"):
-            self.estimator.fit(quantise(X, self.edges), y, sample_weight=balanced_weights(y))
+            self.estimator.fit(quantise(X, self.edges), y, sample_weight=balanced_weights(y, self.weighting))
         self.classes_ = np.asarray(self.estimator.classes_, np.int64)
         self._compiled, self._padded = CompiledTrees(self.estimator), pad_edges(self.edges)
         counts = {SUBACTIVITIES[c]: int((y == c).sum()) for c in range(N_CLASSES)}
@@ -233,7 +222,7 @@ class ActivityClassifier:
         """The JSON sidecar's content."""
         return {"kind": "harvestsim-activity-classifier", "version": MODEL_VERSION,
                 "estimator": "sklearn.HistGradientBoostingClassifier", "params": self.params, "seed": self.seed,
-                "threshold": self.threshold, "p_rule": "P when P(picking) > threshold",
+                "threshold": self.threshold, "p_rule": "P when P(picking) > threshold", "weighting": self.weighting,
                 "window": self.window.to_dict(), "subactivities": list(SUBACTIVITIES),
                 "classes": [int(c) for c in self.classes_], "feature_names": list(self.feature_names),
                 "metadata": _json_safe(self.metadata)}
@@ -259,7 +248,8 @@ class ActivityClassifier:
         try:
             meta = json.loads(side.read_text())
             window = WindowConfig(**meta["window"])
-            model = cls(window=window, seed=meta["seed"], threshold=meta["threshold"], **meta["params"])
+            model = cls(window=window, seed=meta["seed"], threshold=meta["threshold"],
+                        weighting=meta.get("weighting", "pnp"), **meta["params"])
             names = tuple(meta["feature_names"])
         except (OSError, ValueError, KeyError, TypeError, ConfigError) as exc:
             raise UserInputError(f"{side}: unreadable activity model sidecar ({exc})") from None

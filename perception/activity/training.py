@@ -18,11 +18,13 @@ from pathlib import Path
 
 import numpy as np
 
+from harvestsim.activity import ACTIVITY_CODES, Activity
 from harvestsim.errors import ConfigError, DatasetError
 from harvestsim.parallel import run_jobs
 
 from .model import SUBACTIVITIES, ActivityClassifier
 from .scores import FlConfusion, fl_confusion
+from .weighting import WEIGHTINGS
 from .windows import WindowConfig
 
 _LOOKS = ("polytunnel", "orchard")
@@ -40,6 +42,16 @@ def renderer_fingerprint() -> str:
         h.update(path.name.encode())
         h.update(path.read_bytes())
     return h.hexdigest()[:8]
+
+
+THRESHOLD_GRID = np.round(np.arange(0.30, 0.951, 0.025), 3)
+
+
+THRESHOLD_RULES = {  # fit_on(threshold=...) names -> what choose_threshold maximises on out-of-fold predictions
+    "cv": "max balanced accuracy of out-of-fold P(picking), 3 folds by session",
+    "cv-pick-idle": "out-of-fold picking and idle accuracies equal (3 folds by session): the two states dispatch "
+                    "must tell apart weigh the same",
+}
 
 
 @dataclass(frozen=True)
@@ -90,8 +102,16 @@ class TrainingSpec:
     window: WindowConfig = field(default_factory=WindowConfig)
     manual_sessions: int = 0
     manual_test_sessions: int = 0
+    weighting: str = "pnp"  # how the fit weighs the sub-activities (perception.activity.weighting); shipped: pnp
+    threshold: float | str = 0.5  # P(picking) threshold, or the rule choosing it (THRESHOLD_RULES); shipped: 0.5
 
     def __post_init__(self) -> None:
+        if self.weighting not in WEIGHTINGS:
+            raise ConfigError(f"activity training weighting {self.weighting!r}: one of {', '.join(WEIGHTINGS)}")
+        if (isinstance(self.threshold, str) and self.threshold not in THRESHOLD_RULES) or \
+                (not isinstance(self.threshold, str) and not 0 < self.threshold < 1):
+            raise ConfigError(f"activity training threshold {self.threshold!r}: a number in (0, 1) or one of "
+                              f"{', '.join(THRESHOLD_RULES)}")
         if not self.looks or any(lk not in _LOOKS for lk in self.looks):
             raise ConfigError(f"activity training looks {self.looks!r}: each must be one of {', '.join(_LOOKS)}")
         if self.sessions < 1 or self.test_sessions < 0:
@@ -139,7 +159,8 @@ class TrainingSpec:
                 "fps": list(self.fps_values), "starts_m": list(self.starts), "detector": self.detector,
                 "window": self.window.to_dict(), "scenario": "paper-condensed (perception.default_library)",
                 "manual_sessions": self.manual_sessions, "manual_test_sessions": self.manual_test_sessions,
-                "fit": [s.name for s in fit], "held_out": [s.name for s in test]}
+                "weighting": self.weighting, "threshold": self.threshold, "fit": [s.name for s in fit],
+                "held_out": [s.name for s in test]}
 
 
 def session_scenario(spec: SessionSpec):
@@ -265,14 +286,16 @@ class TrainReport:
     test_sessions: tuple[str, ...]
 
 
-THRESHOLD_GRID = np.round(np.arange(0.30, 0.951, 0.025), 3)
-
-
 def choose_threshold(sessions: Sequence[SessionRows], seed: int = 0, window: WindowConfig | None = None,
-                     folds: int = 3) -> tuple[float, float]:
-    """The P(picking) threshold with the best balanced accuracy on out-of-fold predictions, folds by session
-    (each session's frames are predicted by a model that never saw that session); (threshold, that accuracy).
-    Fewer than two sessions: 0.5 and NaN."""
+                     folds: int = 3, rule: str = "cv", **params) -> tuple[float, float]:
+    """The P(picking) threshold chosen on out-of-fold predictions, folds by session (each session's frames are
+    predicted by a model that never saw that session): ``cv`` the best balanced accuracy, ``cv-pick-idle`` the
+    grid point where picking's and idle's accuracies are closest (equal errors on the pair dispatch depends on);
+    (threshold, out-of-fold balanced accuracy there). Fewer than two sessions (or, for ``cv-pick-idle``, no picking or
+    no idle frame): 0.5 and NaN."""
+    if rule not in THRESHOLD_RULES:
+        raise ConfigError(f"activity threshold rule {rule!r}: a number in (0, 1) or one of "
+                          f"{', '.join(THRESHOLD_RULES)}")
     k = min(folds, len(sessions))
     if k < 2:
         return 0.5, float("nan")
@@ -280,7 +303,7 @@ def choose_threshold(sessions: Sequence[SessionRows], seed: int = 0, window: Win
     probs, truth = [], []
     for i in range(k):
         rest = [s for j in range(k) if j != i for s in groups[j]]
-        model = ActivityClassifier(window=window, seed=seed).fit(*stack_rows(rest))
+        model = ActivityClassifier(window=window, seed=seed, **params).fit(*stack_rows(rest))
         for s in groups[i]:
             x, y = s.rows()
             probs.append(model.predict_proba(x)[:, 0])
@@ -288,27 +311,31 @@ def choose_threshold(sessions: Sequence[SessionRows], seed: int = 0, window: Win
     p, y = np.concatenate(probs), np.concatenate(truth)
     ok = np.isfinite(p) & (y >= 0)
     p, y = p[ok], y[ok]
-
-    def balanced(th: float) -> float:
-        return fl_confusion(y, (p > th).astype(np.int8)).balanced_accuracy
-
-    scores = [balanced(th) for th in THRESHOLD_GRID]
-    best = int(np.nanargmax(scores))
+    scores = np.array([fl_confusion(y, (p > th).astype(np.int8)).balanced_accuracy for th in THRESHOLD_GRID])
+    if rule == "cv":
+        best = int(np.nanargmax(scores))
+    else:
+        picking, idle = p[y == ACTIVITY_CODES[Activity.PICKING]], p[y == ACTIVITY_CODES[Activity.IDLE]]
+        if not picking.size or not idle.size:  # nothing to equalise: the weights' own decision point
+            return 0.5, float("nan")
+        gap = [abs(np.mean(picking > th) - np.mean(idle <= th)) for th in THRESHOLD_GRID]
+        best = int(np.argmin(gap))
     return float(THRESHOLD_GRID[best]), float(scores[best])
 
 
 def fit_on(sessions: Sequence[SessionRows], seed: int = 0, window: WindowConfig | None = None,
            metadata: dict | None = None, threshold: float | str = 0.5, **params) -> ActivityClassifier:
-    """Fit on every session's rows. ``threshold``: P when P(picking) > it; 0.5 by default, the balanced-accuracy
-    point by construction of the sample weights (P and NP weigh the same). ``"cv"`` picks it by session-grouped
-    cross-validation instead (``choose_threshold``); measured on the shipped recipe it chose 0.8, which was worse
-    on held-out sessions (balanced accuracy 0.868 against 0.904 at 0.5): models fitted on two thirds of the
-    sessions are less sure of picking than the final one, so their best threshold does not carry over. ``params``:
-    estimator settings of ``ActivityClassifier`` (e.g. ``min_samples_leaf``)."""
+    """Fit on every session's rows. ``threshold``: P when P(picking) > it; 0.5 by default, where the sample
+    weights (``weighting``) put the decision. ``"cv"`` / ``"cv-pick-idle"`` pick it by session-grouped
+    cross-validation instead (``choose_threshold``); measured on the shipped recipe with ``pnp`` weighting, ``cv``
+    chose 0.8, which was worse on held-out sessions (balanced accuracy 0.868 against 0.904 at 0.5): models fitted
+    on two thirds of the sessions are less sure of picking than the final one. ``params``:
+    settings of ``ActivityClassifier`` (e.g. ``min_samples_leaf``, ``weighting``)."""
     info = dict(metadata or {})
-    if threshold == "cv":
-        threshold, cv_score = choose_threshold(sessions, seed, window)
-        info["threshold_rule"] = "max balanced accuracy of out-of-fold P(picking), 3 folds by session"
+    if isinstance(threshold, str):
+        rule = threshold
+        threshold, cv_score = choose_threshold(sessions, seed, window, rule=rule, **params)
+        info["threshold_rule"] = THRESHOLD_RULES[rule]
         info["threshold_cv_balanced_accuracy"] = cv_score
     x, y = stack_rows(sessions)
     model = ActivityClassifier(window=window, seed=seed, threshold=float(threshold), **params)
@@ -321,7 +348,7 @@ def train_activity_model(spec: TrainingSpec, data_dir: str | Path, seed: int = 0
     fit_specs, test_specs = spec.split()
     sessions = build_sessions([*fit_specs, *test_specs], data_dir, spec.detector, spec.window, jobs, progress)
     return fit_and_score(sessions[: len(fit_specs)], sessions[len(fit_specs) :], seed, spec.window,
-                         {"training_data": spec.describe()})
+                         {"training_data": spec.describe()}, weighting=spec.weighting, threshold=spec.threshold)
 
 
 def fit_and_score(fit_rows: Sequence[SessionRows], test_rows: Sequence[SessionRows], seed: int,

@@ -86,6 +86,79 @@ def test_predict_derives_p_np_from_the_subactivity_distribution() -> None:
     assert (model.predict(no_flow) == -1).all() and np.isnan(model.predict_proba(no_flow)).all()
 
 
+def test_weightings_give_every_subactivity_or_the_p_and_np_halves_the_same_total() -> None:
+    from harvestsim.errors import ConfigError
+    from perception.activity.weighting import balanced_weights
+
+    _, y = _toy_data()
+    idle, walking = ACTIVITY_CODES[Activity.IDLE], ACTIVITY_CODES[Activity.WALKING]
+    for weighting, shares in (("subactivity", (1 / 3, 1 / 3, 1 / 3)), ("pnp", (1 / 2, 1 / 4, 1 / 4))):
+        w = balanced_weights(y, weighting)
+        assert w.mean() == pytest.approx(1.0)
+        got = [w[y == c].sum() / w.sum() for c in (PICKING_CODE, idle, walking)]
+        assert got == pytest.approx(shares), weighting
+    with pytest.raises(ConfigError, match="weighting 'equal'"):
+        balanced_weights(y, "equal")
+
+
+def test_subactivity_weighting_calls_more_rare_idle_np_and_is_saved_with_the_model(tmp_path: Path) -> None:
+    import json
+
+    x, y = _toy_data(3000)
+    idle = y == ACTIVITY_CODES[Activity.IDLE]
+    x[idle, 0] += 1.2  # idle looks half like picking
+    kw = {"seed": 0, "max_iter": 30, "max_bins": 15, "min_samples_leaf": 20, "learning_rate": 0.2}
+    sub = ActivityClassifier(weighting="subactivity", **kw).fit(x, y)
+    pnp = ActivityClassifier(weighting="pnp", **kw).fit(x, y)
+    # idle sits between picking and walking: weighed like picking, more of it is called NP
+    assert (sub.predict(x[idle]) == 0).mean() > (pnp.predict(x[idle]) == 0).mean() + 0.05
+    path = sub.save(tmp_path / "m.joblib")
+    assert ActivityClassifier.load(path).weighting == "subactivity"
+    meta = json.loads(path.with_suffix(".json").read_text())
+    del meta["weighting"]  # a model saved before the option existed was fitted with P and NP halves
+    path.with_suffix(".json").write_text(json.dumps(meta))
+    assert ActivityClassifier.load(path).weighting == "pnp"
+
+
+def _toy_sessions(count: int = 4) -> list:
+    from perception.activity.training import SessionRows
+
+    out = []
+    for k in range(count):
+        x, y = _toy_data(900, seed=k)
+        x[y == ACTIVITY_CODES[Activity.IDLE], 0] += 1.2  # idle half like picking: the threshold matters
+        n = len(y)
+        out.append(SessionRows(f"s{k}", "polytunnel", 10.0, y.reshape(n, 1).astype(np.int8), np.ones((n, 1), bool),
+                               np.full((n, 1), 120.0, np.float32), x.reshape(n, 1, -1).astype(np.float32),
+                               np.zeros((n, 1, 4), np.float32)))
+    return out
+
+
+def test_pick_idle_threshold_rule_equalises_out_of_fold_picking_and_idle_errors() -> None:
+    from harvestsim.errors import ConfigError
+    from perception.activity.training import THRESHOLD_GRID, TrainingSpec, choose_threshold, fit_on
+
+    sessions = _toy_sessions()
+    kw = {"max_iter": 20, "max_bins": 15, "min_samples_leaf": 20, "learning_rate": 0.2}
+    th, score = choose_threshold(sessions, rule="cv-pick-idle", **kw)
+    assert th in THRESHOLD_GRID and 0.5 < score <= 1.0
+    model = fit_on(sessions, threshold="cv-pick-idle", **kw)
+    assert model.threshold == th and "idle accuracies equal" in model.metadata["threshold_rule"]
+    x = np.concatenate([s.windows[:, 0] for s in sessions])
+    y = np.concatenate([s.gt_activity[:, 0] for s in sessions])
+    p = model.predict_proba(x)[:, PICKING_CODE]
+
+    def gap(t: float) -> float:
+        return abs(np.mean(p[y == PICKING_CODE] > t) - np.mean(p[y == ACTIVITY_CODES[Activity.IDLE]] <= t))
+
+    assert gap(th) < max(gap(0.3), gap(0.95))  # not an end of the grid by accident
+    with pytest.raises(ConfigError, match="threshold rule 'best'"):
+        choose_threshold(sessions, rule="best", **kw)
+    for bad in ("best", 1.5):
+        with pytest.raises(ConfigError, match="activity training threshold"):
+            TrainingSpec(threshold=bad)
+
+
 def test_load_refuses_a_model_for_other_features(tmp_path: Path) -> None:
     import json
 
@@ -269,3 +342,13 @@ def test_cli_train_clips_refuses_bad_values_in_one_line(tmp_path: Path, capsys) 
     err = capsys.readouterr().err.strip()
     assert rc == 2 and "fast_s" in err and len(err.splitlines()) == 1
     assert not (tmp_path / "d").exists()
+    for command in ("train", "train-clips"):
+        rc = main(["activity", command, "--out", str(tmp_path / "m.joblib"), "--weighting", "equal",
+                   "--data", str(tmp_path / "d")])
+        err = capsys.readouterr().err.strip()
+        assert rc == 2 and "weighting 'equal'" in err and len(err.splitlines()) == 1
+        assert not (tmp_path / "d").exists()
+    rc = main(["activity", "train", "--out", str(tmp_path / "m.joblib"), "--threshold", "best",
+               "--data", str(tmp_path / "d")])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and "threshold 'best'" in err and len(err.splitlines()) == 1
