@@ -163,6 +163,7 @@ TABLE_COLUMNS = (
     ("latency_p95_s", "p95 s", "{:.1f}"),
     ("picker_efficiency", "efficiency", "{:.3f}"),
     ("trays_per_hour", "trays/h", "{:.1f}"),
+    ("robot_utilisation", "robot util.", "{:.2f}"),  # near 1: latency is set by robot capacity, not perception
     ("false_dispatches", "false disp.", "{:.1f}"),
     ("open_calls", "open calls", "{:.1f}"),
     ("manual_trays", "manual", "{:.1f}"),

@@ -335,7 +335,8 @@ def fit_on(sessions: Sequence[SessionRows], seed: int = 0, window: WindowConfig 
     if isinstance(threshold, str):
         rule = threshold
         threshold, cv_score = choose_threshold(sessions, seed, window, rule=rule, **params)
-        info["threshold_rule"] = THRESHOLD_RULES[rule]
+        info["threshold_rule"] = THRESHOLD_RULES[rule] if cv_score == cv_score else \
+            f"0.5: {rule} needs two or more fit sessions (and, for cv-pick-idle, picking and idle frames)"
         info["threshold_cv_balanced_accuracy"] = cv_score
     x, y = stack_rows(sessions)
     model = ActivityClassifier(window=window, seed=seed, threshold=float(threshold), **params)

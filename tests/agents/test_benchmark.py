@@ -37,6 +37,10 @@ def test_benchmark_end_to_end_and_resume(tiny_library, tmp_path: Path) -> None:
     assert [e["metrics"] for _, eps in again for e in eps] == [e["metrics"] for _, eps in rows for e in eps]
     report = paths["report"].read_text()
     assert "confusion@replay" in report and "latency_cdf.png" in report
+    bfl = next(line for line in report.splitlines() if line.startswith("bfl:nearest") and " oracle " in line)
+    header = next(line for line in report.splitlines() if line.startswith("agent"))
+    util = bfl[header.index("robot util."):].split()[0]  # the share of the shift the robots were busy
+    assert "robot util." in header and 0.0 < float(util) <= 1.0
     for key in ("cdf", "accuracy"):
         assert paths[key].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     summary = json.loads(paths["json"].read_text())

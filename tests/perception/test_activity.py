@@ -152,6 +152,8 @@ def test_pick_idle_threshold_rule_equalises_out_of_fold_picking_and_idle_errors(
         return abs(np.mean(p[y == PICKING_CODE] > t) - np.mean(p[y == ACTIVITY_CODES[Activity.IDLE]] <= t))
 
     assert gap(th) < max(gap(0.3), gap(0.95))  # not an end of the grid by accident
+    alone = fit_on(sessions[:1], threshold="cv-pick-idle", **kw)  # no folds to choose on: 0.5, and it says so
+    assert alone.threshold == 0.5 and alone.metadata["threshold_rule"].startswith("0.5: cv-pick-idle needs")
     with pytest.raises(ConfigError, match="threshold rule 'best'"):
         choose_threshold(sessions, rule="best", **kw)
     for bad in ("best", 1.5):
