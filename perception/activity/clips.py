@@ -17,7 +17,7 @@ from pathlib import Path
 from harvestsim.errors import ConfigError
 
 from .training import SessionRows, TrainReport, WindowsOnly, fit_and_score, renderer_fingerprint
-from .weighting import WEIGHTINGS
+from .weighting import check_weighting
 from .windows import WindowConfig
 
 CLIP_DATASETS = ("picking", "unloading", "mixed")
@@ -42,8 +42,7 @@ class ClipTrainingSpec:
     weighting: str = "pnp"  # the shipped clip model's: P and NP halves (perception.activity.weighting)
 
     def __post_init__(self) -> None:
-        if self.weighting not in WEIGHTINGS:
-            raise ConfigError(f"clip training weighting {self.weighting!r}: one of {', '.join(WEIGHTINGS)}")
+        check_weighting(self.weighting, "clip training")
         if self.first_seed < 0 or self.seeds < 1 or self.test_seeds < 0:
             raise ConfigError(f"clip training needs first_seed >= 0, seeds >= 1, test_seeds >= 0 (got "
                               f"{self.first_seed}, {self.seeds}, {self.test_seeds})")

@@ -30,7 +30,7 @@ from harvestsim.activity import MISSING_LABEL, Activity
 from harvestsim.atomic import atomic_open, atomic_write_json
 from harvestsim.errors import ConfigError, UserInputError
 
-from .weighting import PICKING_CODE, WEIGHTINGS, balanced_weights
+from .weighting import PICKING_CODE, balanced_weights, check_weighting
 from .windows import WindowConfig, has_flow_in_window
 
 MODEL_VERSION = 2  # 2: the joblib file holds the estimator and our quantile bin edges
@@ -135,8 +135,7 @@ class ActivityClassifier:
                 not 2 <= max_bins <= 255:
             raise ConfigError("activity classifier: max_iter >= 1, max_leaf_nodes >= 2, min_samples_leaf >= 1, "
                               "learning_rate > 0 and max_bins in [2, 255] are required")
-        if weighting not in WEIGHTINGS:
-            raise ConfigError(f"activity classifier weighting {weighting!r}: one of {', '.join(WEIGHTINGS)}")
+        check_weighting(weighting)
         self.window = window or WindowConfig()
         self.seed, self.threshold, self.weighting = int(seed), float(threshold), str(weighting)
         self.params = {"max_iter": int(max_iter), "learning_rate": float(learning_rate),

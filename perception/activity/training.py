@@ -24,7 +24,7 @@ from harvestsim.parallel import run_jobs
 
 from .model import SUBACTIVITIES, ActivityClassifier
 from .scores import FlConfusion, fl_confusion
-from .weighting import WEIGHTINGS
+from .weighting import check_weighting
 from .windows import WindowConfig
 
 _LOOKS = ("polytunnel", "orchard")
@@ -106,8 +106,7 @@ class TrainingSpec:
     threshold: float | str = 0.5  # P(picking) threshold, or the rule choosing it (THRESHOLD_RULES); shipped: 0.5
 
     def __post_init__(self) -> None:
-        if self.weighting not in WEIGHTINGS:
-            raise ConfigError(f"activity training weighting {self.weighting!r}: one of {', '.join(WEIGHTINGS)}")
+        check_weighting(self.weighting, "activity training")
         if (isinstance(self.threshold, str) and self.threshold not in THRESHOLD_RULES) or \
                 (not isinstance(self.threshold, str) and not 0 < self.threshold < 1):
             raise ConfigError(f"activity training threshold {self.threshold!r}: a number in (0, 1) or one of "

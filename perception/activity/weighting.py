@@ -12,13 +12,19 @@ PICKING_CODE = ACTIVITY_CODES[Activity.PICKING]
 WEIGHTINGS = ("pnp", "subactivity")  # how fit balances the classes (see balanced_weights)
 
 
+def check_weighting(weighting: str, owner: str = "activity classifier") -> str:
+    """``weighting`` when it is one of ``WEIGHTINGS``; else ConfigError naming ``owner`` and the choices."""
+    if weighting not in WEIGHTINGS:
+        raise ConfigError(f"{owner} weighting {weighting!r}: one of {', '.join(WEIGHTINGS)}")
+    return weighting
+
+
 def balanced_weights(y: np.ndarray, weighting: str = "pnp") -> np.ndarray:
     """Per-row weights (mean 1). ``pnp`` (the shipped models'): P and NP halves equal, NP split equally over its
     sub-activities present, so 0.5 is the balanced-accuracy point of the P/NP decision. ``subactivity``: every
     sub-activity present weighs the same, picking included, so rare idle frames count as much as the many picking
     ones (it calls far more waiting NP, and more picking NP too: ``docs/perception.md``)."""
-    if weighting not in WEIGHTINGS:
-        raise ConfigError(f"activity classifier weighting {weighting!r}: one of {', '.join(WEIGHTINGS)}")
+    check_weighting(weighting)
     y = np.asarray(y)
     w = np.zeros(y.size, np.float64)
     codes = np.unique(y)
