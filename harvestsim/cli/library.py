@@ -52,8 +52,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     build.add_argument("--classifier", default="temporal",
                        help="FL classifier for --videos: temporal (the shipped window classifier, default), clips "
                             "(fitted on paper-preset clips), paper (the calibration's thresholds) or a model from "
-                            "`harvestsim activity train`; the "
-                            "default library always uses temporal")
+                            "`harvestsim activity train`; the default library always uses temporal")
     build.add_argument("--jobs", type=positive_int, default=None, help="worker processes (default: cores, at most 4)")
     add_backend_options(build, jobs=False)
     build.add_argument("--no-progress", action="store_true")

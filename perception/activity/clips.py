@@ -11,12 +11,12 @@ which see a switch about a second before the 1.5 s window has turned over.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from harvestsim.errors import ConfigError
 
-from .training import SessionRows, TrainReport, WindowsOnly, fit_and_score, renderer_fingerprint
+from .training import SessionRows, TrainReport, fit_and_score, perceive_session, renderer_fingerprint
 from .weighting import check_weighting
 from .windows import WindowConfig
 
@@ -76,13 +76,10 @@ def clip_set_dir(root: str | Path, seed: int, kind: str, spec: ClipTrainingSpec)
 
 
 def perceive_clip_set(seed: int, datasets: Sequence[str], spec: ClipTrainingSpec, root: Path) -> list[SessionRows]:
-    """Draw (or reuse) one seed's clip sets and perceive every clip, keeping its window rows."""
-    from harvestsim.dataset import find_videos, load_video
+    """Draw (or reuse) one seed's clip sets and perceive every clip (``perceive_session``), keeping its window rows."""
+    from harvestsim.dataset import find_videos
     from harvestsim.video.datasets import generate_paper_dataset
 
-    from ..pipeline import PipelineConfig, run_pipeline
-
-    config, windows = PipelineConfig(detector=spec.detector), WindowsOnly(spec.window)
     rows = []
     for kind in datasets:
         out = clip_set_dir(root, seed, kind, spec)
@@ -90,9 +87,8 @@ def perceive_clip_set(seed: int, datasets: Sequence[str], spec: ClipTrainingSpec
             generate_paper_dataset(out, seed=seed, videos_per_dataset=spec.videos_per_dataset,
                                    frame_range=spec.frame_range, datasets=(kind,), progress=False)
         for d in find_videos(out / kind):
-            res = run_pipeline(load_video(d), config, windows, progress=False)
-            rows.append(SessionRows(f"seed{seed}/{kind}/{d.name}", "polytunnel", res.fps, res.gt_activity,
-                                    res.detected, res.mor_height, res.window_features, res.descriptors))
+            clip = perceive_session(d, "polytunnel", spec.detector, spec.window)
+            rows.append(replace(clip, name=f"seed{seed}/{kind}/{d.name}"))
     return rows
 
 
