@@ -36,6 +36,7 @@ DEFAULT_AGENTS = (
     "bfl:uniform_utilisation",
     "call",
     "predictive",
+    "predictive:roster",
     "oracle",
     "random",
     "no-robots",

@@ -1,7 +1,9 @@
 """Predictive dispatch: send a robot so it arrives about when the tray fills (UC Davis: beats reactive).
 
 The fill estimate uses only perception: each picker's perceived Picking time per tray, learnt online from
-the ``picked`` feature at every collection, shrunk towards a literature prior (medium picker, 692 s).
+the ``picked`` feature at every collection, shrunk towards a prior. ``prior="medium"`` (agent ``predictive``) is
+the literature's medium picker (692 s) for everyone; ``prior="roster"`` (agent ``predictive:roster``) is each
+picker's own class mean from the scenario's crew (``PickerConfig.picker_class``), as a farm knows its pickers.
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from envs.layout import TIME_SCALE_S, DecodedObservation
+from harvestsim.errors import ConfigError
 
 from .base import Dispatcher, assign_fcfs, free_robots, nearest_robot
 
@@ -24,6 +27,7 @@ class PredictiveDispatcher(Dispatcher):
     """
 
     name = "predictive"
+    PRIORS = ("medium", "roster")
 
     def __init__(
         self,
@@ -34,10 +38,20 @@ class PredictiveDispatcher(Dispatcher):
         confirm_s: float = 10.0,
         min_fill: float = 0.6,
         fallback_s: float = 60.0,
+        prior: str = "medium",
     ) -> None:
         super().__init__(env)
-        self.speed = self.env.scenario.robots.speed_mps
+        if prior not in self.PRIORS:
+            raise ConfigError(f"PredictiveDispatcher prior = {prior!r} (allowed: {', '.join(self.PRIORS)})")
+        scenario = self.env.scenario
+        self.speed = scenario.robots.speed_mps
         self.step_s = self.env.decision_interval_s
+        self.prior = prior
+        if prior == "roster":
+            pickers = scenario.pickers
+            prior_fill_s = np.array(
+                [pickers.picker_class(i).fill_time_mean_s * pickers.fill_time_scale for i in range(self.n_pickers)]
+            )
         self.prior_fill_s = prior_fill_s
         self.prior_weight = prior_weight
         self.margin_s = margin_s

@@ -32,6 +32,9 @@ for _choice in ROBOT_CHOICES:
     AGENTS.register(f"call:{_choice}", "agents.call_button:CallButtonDispatcher", options={"robot_choice": _choice},
                     help=f"call button, FCFS, with RASberry's {_choice.replace('_', ' ')} robot choice")
 AGENTS.register("predictive", PredictiveDispatcher, help="dispatch before the tray fills, from learned fill times")
+AGENTS.register("predictive:roster", PredictiveDispatcher, options={"prior": "roster", "margin_s": 105.0,
+                                                                   "prior_weight": 10.0},
+                help="predictive with each picker's class mean from the crew roster as prior, calling earlier")
 AGENTS.register("oracle", OracleDispatcher, help="privileged: knows the true tray fill, a lower bound")
 AGENTS.register("random", RandomDispatcher, help="a random valid order per robot, a floor")
 AGENTS.register("no-robots", NoRobots, help="manual baseline: pickers carry every tray")

@@ -37,8 +37,8 @@ from agents.learned.config import TrainConfig
 from agents.learned.training import train
 from harvestsim.atomic import atomic_save_figure, atomic_write_json, atomic_write_text, check_writable_dir
 
-RULES = ("bfl", "predictive", "call", "no-robots", "oracle")
-PERCEPTION_RULES = ("bfl", "predictive")  # rules that see only the perceived (replay) observations
+RULES = ("bfl", "predictive", "predictive:roster", "call", "no-robots", "oracle")
+PERCEPTION_RULES = ("bfl", "predictive", "predictive:roster")  # rules that see only the perceived (replay) observations
 IMITATION_LONG_STEPS = 32 * 720 * 40  # 40 episodes of 32 worlds, or --long-minutes, whichever ends first
 CURVES = Path("docs/img/learning_curves_vector.png")
 
@@ -172,7 +172,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--n-epochs", type=int, default=10)
     p.add_argument("--learning-rate", type=float, default=3e-4)
     p.add_argument("--ent-coef", type=float, default=0.0)
-    p.add_argument("--imitation-envs", type=int, default=32, help="worlds for the imitation part")
+    p.add_argument("--imitation-envs", type=int, default=64, help="worlds for the imitation part")
+    p.add_argument("--imitation-threads", type=int, default=2, help="torch threads for the imitation part")
     p.add_argument("--torch-threads", type=int, default=1)
     p.add_argument("--picker-hidden", type=int, default=64, help="width of the per-picker actor")
     p.add_argument("--out", type=Path, default=Path("runs/learned_vector"))
@@ -205,7 +206,8 @@ def main(argv: list[str] | None = None) -> int:
     if "long" in parts:
         results["runs"].append(run("native-long-s0", replace(cfg, max_minutes=args.long_minutes), out, args.episodes))
     if "imitation" in parts or "imitation-long" in parts:
-        dagger = replace(cfg, n_envs=args.imitation_envs, imitation_timesteps=10**8, learning_rate=1e-4)
+        dagger = replace(cfg, n_envs=args.imitation_envs, imitation_timesteps=10**8, learning_rate=1e-4,
+                         torch_threads=args.imitation_threads)
         if "imitation" in parts:
             for seed in range(args.seeds):
                 results["runs"].append(run(f"imitation-s{seed}", replace(dagger, seed=seed), out, args.episodes))

@@ -34,7 +34,7 @@ from ..evaluation import EvaluationSpec, evaluate
 from .algorithms import CONFIG_FILE, MODEL_FILE, NORMALISER_FILE, algorithm
 from .config import TRAIN_SEED_BASE, TrainConfig
 
-REFERENCE_AGENTS = ("bfl", "predictive")
+REFERENCE_AGENTS = ("bfl", "predictive", "predictive:roster")
 
 
 @dataclass(frozen=True)

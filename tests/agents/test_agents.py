@@ -16,7 +16,7 @@ from agents import (
 )
 from agents.evaluation import make_env, mean_ci, run_episode
 from envs import TrayDispatchEnv
-from harvestsim.errors import UserInputError
+from harvestsim.errors import ConfigError, UserInputError
 from harvestsim.world import ScenarioConfig
 
 
@@ -94,6 +94,22 @@ def test_predictive_learns_each_pickers_fill_time_from_perception() -> None:
     true_means = np.array([p.klass.fill_time_mean_s for p in env.world.pickers])
     assert estimate[0] < estimate[1]  # the fast picker is learnt to be faster than the medium one
     assert np.all(np.abs(estimate - true_means) < 0.25 * true_means)
+
+
+def test_predictive_roster_prior_is_each_pickers_class_mean_and_calls_before_the_tray_fills() -> None:
+    env = make_env(EvaluationSpec(agent="predictive:roster", scenario="polytunnel", obs="oracle", episode_s=1800.0))
+    agent = make_agent("predictive:roster", env)
+    assert isinstance(agent, PredictiveDispatcher) and agent.prior == "roster"
+    classes = [env.scenario.pickers.picker_class(i).fill_time_mean_s for i in range(env.n_pickers)]
+    np.testing.assert_allclose(agent.estimate_fill_s(agent.new_memory()), classes)  # before any collection
+    assert len(set(classes)) == 3  # fast, medium and slow pickers get their own priors
+    plain = PredictiveDispatcher(env)
+    np.testing.assert_allclose(plain.estimate_fill_s(plain.new_memory()), 692.1)
+    roster, medium = (run_episode(env, a, seed=0) for a in (agent, plain))
+    assert roster["invalid_actions"] == 0
+    assert roster["latency_p50_s"] < medium["latency_p50_s"]  # it calls earlier, so half its trays wait less
+    with pytest.raises(ConfigError, match="prior = 'crew'"):
+        PredictiveDispatcher(env, prior="crew")
 
 
 def _efficiency_and_latency(agent: str, n_robots: int | None = None, seeds: range = range(3)) -> tuple[float, float]:
