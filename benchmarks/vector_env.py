@@ -52,6 +52,20 @@ def vector_rate(env: TrayDispatchVectorEnv, env_steps: int, repeats: int) -> flo
     return steps * env.num_envs / best
 
 
+def traced_peak_bytes(n: int, source: str, threads: int | None) -> int:
+    """Peak bytes Python allocates to build an N-world env and step it through a few steps (apart from the timed
+    runs: tracemalloc slows every allocation, which cost the timed rates up to 1.5x before 2026-12-17)."""
+    tracemalloc.start()
+    env = TrayDispatchVectorEnv(n, scenario="polytunnel", obs_source=source, num_threads=threads, copy=True)
+    action = np.zeros((n, env.n_robots), np.int64)
+    env.reset(seed=0)
+    for _ in range(3):
+        env.step(action)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    return peak
+
+
 def call_on_np(obs: np.ndarray, masks: np.ndarray, n_pickers: int, n_robots: int) -> np.ndarray:
     """A batched rule used for the fidelity test: each robot not already on its way, in order, serves the unserved
     picker whose perceived NP has lasted longest (BFL says NP for >= 15 s). Same function for both envs (N = 1 for
@@ -142,11 +156,9 @@ def main() -> None:
     rows = []
     for s in sources:
         for n in tqdm(sizes, desc=f"vector env, {s}", unit="size", leave=False):
-            tracemalloc.start()
+            peak = traced_peak_bytes(n, s, args.threads)
             env = TrayDispatchVectorEnv(n, scenario="polytunnel", obs_source=s, num_threads=args.threads, copy=True)
-            rate = vector_rate(env, args.env_steps, args.repeats)
-            peak = tracemalloc.get_traced_memory()[1]
-            tracemalloc.stop()
+            rate = vector_rate(env, args.env_steps, args.repeats)  # untraced: tracemalloc slows every allocation
             rows.append({"source": s, "num_envs": n, "steps_per_s": rate, "x_cartpole": rate / cart,
                          "x_single": rate / single[s], "state_bytes_per_env": env.memory_bytes() / n,
                          "peak_bytes_per_env": peak / n})

@@ -16,7 +16,7 @@ from harvestsim.errors import ConfigError
 from harvestsim.world import ScenarioConfig
 
 from .kernel import reset_worlds, set_threads, step_worlds
-from .metrics import batch_metrics, world_metrics
+from .metrics import finished_metrics
 from .rng import seed_states
 from .sources import VECTOR_SOURCES, batched_source
 from .state import ASSIGNED, CONFLICTS, INVALID, LOAD, RSTATE, STATE, TIME, VectorState, scenario_arrays
@@ -159,8 +159,7 @@ class TrayDispatchVectorEnv(VectorEnv):
         finished = np.flatnonzero(terminated)
         infos = self._step_infos()
         if finished.size:
-            rows = {int(e): world_metrics(st, int(e), self.cfg, self.source.kind) for e in finished}
-            episode = batch_metrics(rows, self.num_envs)
+            episode = finished_metrics(st, finished, self.num_envs, self.cfg, self.source.kind)
             mask = np.zeros(self.num_envs, dtype=bool)
             mask[finished] = True
             if self.autoreset_mode is AutoresetMode.SAME_STEP:

@@ -14,13 +14,14 @@ from harvestsim.activity import MISSING_LABEL
 from .source_kernel import (
     A_BEFORE,
     A_BFL,
-    A_H,
+    A_HIST,
     A_KCOLL,
     A_NP,
     A_OUT,
     A_P,
     A_PEND_N,
     CONFUSION,
+    MISSING_HISTORY,
     N_ACT,
     ORACLE,
     _flush,
@@ -42,7 +43,7 @@ from .state import (
     END,
     ERR,
     FILL,
-    H0,
+    HIST,
     KEY,
     LAST_COLL,
     LAST_TRUTH,
@@ -73,8 +74,7 @@ def begin(acc, p, q, i: int, start_t: float, cfg) -> None:
     acc[A_KCOLL] = -1
     if p[i, LAST_COLL] != p[i, LC0]:
         acc[A_KCOLL] = int(np.rint((p[i, LAST_COLL] - start_t) / cfg[0])) * int(cfg[C_FPT])
-    for h in range(4):
-        acc[A_H + h] = q[i, H0 + h]
+    acc[A_HIST] = q[i, HIST]
     acc[A_BFL] = q[i, BFL]
 
 
@@ -90,8 +90,7 @@ def perceive(p, q, win, ring_pos: int, acc, i: int, n: int, cfg) -> None:
     win[i, ring_pos, 2] = n - acc[A_P] - acc[A_NP]
     if n:
         q[i, BFL] = acc[A_BFL]
-        for h in range(4):
-            q[i, H0 + h] = acc[A_H + h]
+        q[i, HIST] = acc[A_HIST]
     p[i, NP_RUN_S] = p[i, NP_RUN_S] + cfg[C_STEP_S] if q[i, BFL] == 0 else 0.0
 
 
@@ -100,8 +99,7 @@ def reset_perception(p, q, win, activity) -> None:
     """``PerceivedPickers.reset`` (picked time warm-started from the tray fill) and the sources' per-picker state."""
     for i in range(p.shape[0]):
         q[i, BFL] = MISSING
-        for h in range(4):
-            q[i, H0 + h] = MISSING
+        q[i, HIST] = MISSING_HISTORY
         p[i, NP_RUN_S] = 0.0
         p[i, PICKED_S] = p[i, FILL]
         q[i, RUN_LEFT], q[i, LAST_TRUTH], q[i, ERR] = -1, 0, 0

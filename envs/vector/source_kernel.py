@@ -14,7 +14,7 @@ from harvestsim.observations import PICKING_CODE
 from perception.streams import BAND_EDGES_PX, PICKER_HEIGHT_M
 
 from .rng import geometric, uniform
-from .state import BAND_FB, CLASS_FB, END, ERR, JUMPS, KEY, LAST_TRUTH, POS, RUN_LEFT
+from .state import BAND_FB, CLASS_FB, END, ERR, JUMPS, KEY, LAST_TRUTH, N_ACC, POS, RUN_LEFT
 
 ORACLE, CONFUSION, REPLAY = 0, 1, 2
 # source parameters (sp); log-stay takes 4 slots (truth x error state); spacing 0 = one headland camera
@@ -25,31 +25,45 @@ N_ACT = 6
 P_CODE = int(PICKING_CODE)
 BAND_LOW, BAND_HIGH = BAND_EDGES_PX
 # accumulator slots (acc): label counts, P labels before the collection frame, frames so far, the collection
-# frame, the 4-label BFL history (oldest first), the BFL, the pending run (label, length)
-A_P, A_NP, A_BEFORE, A_OUT, A_KCOLL, A_H, A_BFL, A_PEND_V, A_PEND_N = 0, 1, 2, 3, 4, 5, 9, 10, 11
-N_ACC = 12
+# frame, the packed 4-label BFL history, the BFL, the pending run (label, length)
+A_P, A_NP, A_BEFORE, A_OUT, A_KCOLL, A_HIST, A_BFL, A_PEND_V, A_PEND_N = range(N_ACC)
+BFL_WINDOW = 5
 
 
-@njit(cache=True, _nrt=False, inline="always")
-def _push(acc, v: int) -> None:
-    """One frame into the BFL (``harvestsim.bfl`` rules: 5-frame window, strict majority, ties keep the last)."""
-    n_p = 1 if v == 1 else 0
-    n_np = 1 if v == 0 else 0
-    for h in range(4):
-        x = acc[A_H + h]
-        n_p += x == 1
-        n_np += x == 0
-    if n_p != n_np:
-        acc[A_BFL] = 1 if n_p > n_np else 0
-    for h in range(3):
-        acc[A_H + h] = acc[A_H + h + 1]
-    acc[A_H + 3] = v
+def pack_history(labels: list[int]) -> int:
+    """The 4 labels before the current frame (oldest first; -1 missing, 0 NP, 1 P) as one base-3 number."""
+    return sum((v + 1) * 3**h for h, v in enumerate(labels))
+
+
+def _bfl_tables() -> tuple[np.ndarray, np.ndarray]:
+    """For every packed history, label and run length 1..5: the packed history after the run and the BFL it leaves
+    (-1: every window of the run tied, the BFL keeps its value). ``harvestsim.bfl``'s rules: a 5-frame window,
+    strict majority of P over NP labels, ties keep the last BFL."""
+    n_codes = 3 ** (BFL_WINDOW - 1)
+    after = np.zeros((n_codes, 3, BFL_WINDOW), np.int64)
+    bfl = np.full((n_codes, 3, BFL_WINDOW), -1, np.int64)
+    for code in range(n_codes):
+        start = [(code // 3**h) % 3 - 1 for h in range(BFL_WINDOW - 1)]
+        for v in (-1, 0, 1):
+            hist, last = list(start), -1
+            for take in range(1, BFL_WINDOW + 1):
+                votes = [*hist, v]
+                n_p, n_np = votes.count(1), votes.count(0)
+                if n_p != n_np:
+                    last = 1 if n_p > n_np else 0
+                hist = [*hist[1:], v]
+                after[code, v + 1, take - 1], bfl[code, v + 1, take - 1] = pack_history(hist), last
+    return after, bfl
+
+
+HIST_AFTER, HIST_BFL = _bfl_tables()
+MISSING_HISTORY = pack_history([-1] * (BFL_WINDOW - 1))  # 0
 
 
 @njit(cache=True, _nrt=False, inline="always")
 def _flush(acc, labels, keep: bool) -> None:
-    """Account for the pending run: counts, P frames before the collection, BFL (min(length, 5) frames suffice:
-    after 5 equal frames the window is all that label)."""
+    """Account for the pending run: counts, P frames before the collection, the BFL by table lookup (min(length,
+    5) frames suffice: after 5 equal frames the window is all that label)."""
     v, take = acc[A_PEND_V], acc[A_PEND_N]
     if take <= 0:
         return
@@ -64,13 +78,11 @@ def _flush(acc, labels, keep: bool) -> None:
         for f in range(take):
             labels[out + f] = v
     acc[A_OUT] = out + take
-    if take >= 5 and v >= 0:  # five equal votes: the BFL is that label, whatever came before
-        acc[A_BFL] = v
-        for h in range(4):
-            acc[A_H + h] = v
-    else:
-        for _ in range(min(take, 5)):
-            _push(acc, v)
+    hist, t = acc[A_HIST], min(take, BFL_WINDOW) - 1
+    decided = HIST_BFL[hist, v + 1, t]
+    if decided >= 0:
+        acc[A_BFL] = decided
+    acc[A_HIST] = HIST_AFTER[hist, v + 1, t]
     acc[A_PEND_N] = 0
 
 

@@ -19,9 +19,11 @@ from harvestsim.world import ScenarioConfig
 PX, PY, TIMER, DUR, FILL, CAP, NEXT_WALK, NEXT_BREAK, FULL_SINCE, UNSERVED, LAST_COLL, RET_X, RET_Y, PICKING_S, \
     PICKED_S, NP_RUN_S, LC0 = range(17)
 N_PF = 17
-# picker int columns (pi): world, then perception (BFL and its 4-label history), then the observation source
-STATE, DIRECTION, ASSIGNED, TRAYS, HAS_RET, BFL, H0, H1, H2, H3, ERR, RUN_LEFT, LAST_TRUTH, POS, END, KEY = range(16)
-N_PI = 16
+# picker int columns (pi): world, then perception (BFL and its 4-label history, packed: source_kernel.pack_history),
+# then the observation source
+STATE, DIRECTION, ASSIGNED, TRAYS, HAS_RET, BFL, HIST, ERR, RUN_LEFT, LAST_TRUTH, POS, END, KEY = range(13)
+N_PI = 13
+N_ACC = 9  # slots of the per-picker run accumulator (source_kernel.A_*)
 # robot float columns (rf) and int columns (ri)
 RX, RY, RTIMER, WAITED, DIST, BUSY, GOAL_X, GOAL_Y = range(8)
 N_RF = 8
@@ -89,7 +91,7 @@ class VectorState:
     activity: np.ndarray  # (N, P, 6) float32: perceived sub-activity distribution of the last step
     want: np.ndarray  # (N, R) int64 scratch: the picker each robot's order names
     scratch: np.ndarray  # (N, 2, 6) float32 scratch: probability sums
-    acc: np.ndarray  # (N, 12) int64 scratch: one picker's run accumulator (source_kernel.A_*)
+    acc: np.ndarray  # (N, N_ACC) int64 scratch: one picker's run accumulator (source_kernel.A_*)
 
     @classmethod
     def allocate(cls, n: int, n_pickers: int, n_robots: int, cfg: np.ndarray) -> VectorState:
@@ -102,7 +104,7 @@ class VectorState:
             lat=np.zeros((n, max(8, 4 * n_pickers))), rng=np.zeros((n, 2), np.uint64),
             labels=np.zeros((n, n_pickers, ticks * fpt), np.int8), codes=np.zeros((n, n_pickers, ticks), np.int8),
             activity=np.zeros((n, n_pickers, 6), np.float32), want=np.zeros((n, n_robots), np.int64),
-            scratch=np.zeros((n, 2, 6), np.float32), acc=np.zeros((n, 12), np.int64),
+            scratch=np.zeros((n, 2, 6), np.float32), acc=np.zeros((n, N_ACC), np.int64),
         )
 
     def ensure_latency_room(self, per_step: int) -> None:

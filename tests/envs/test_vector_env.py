@@ -172,3 +172,26 @@ def test_confusion_source_keeps_its_error_law() -> None:
     same = truth[..., 1:] == truth[..., :-1]
     a, b = err[..., :-1][same].astype(float), err[..., 1:][same].astype(float)
     assert abs(np.corrcoef(a, b)[0, 1] - pers) < 0.02  # lag-1 autocorrelation of the error = persistence
+
+
+def test_episode_metrics_of_many_worlds_equal_each_worlds_own() -> None:
+    """The batched metrics (latency statistics grouped by count, sums column by column) give every world the
+    floats that ``EpisodeMetrics`` gives it alone, whichever worlds finish together."""
+    from envs.vector.metrics import finished_metrics
+    from envs.vector.state import DIST, N_LAT
+    from harvestsim.world import EpisodeMetrics
+
+    env = TrayDispatchVectorEnv(24, scenario="polytunnel", obs_source="confusion", episode_s=1200.0)
+    _, _, _, _, info = _rollout(env, seed=5, steps=round(1200.0 / 5.0), actions_seed=1)[-1]
+    st, every = env.state, np.arange(env.num_envs)
+    counts = st.wi[:, N_LAT]
+    assert len(set(counts.tolist())) < env.num_envs and counts.min() > 0  # worlds share counts: groups of several
+    together = finished_metrics(st, every, env.num_envs, env.cfg, env.source.kind)
+    assert _equal(together, info["episode_metrics"])
+    for e in every:
+        alone = finished_metrics(st, np.array([e]), env.num_envs, env.cfg, env.source.kind)
+        assert all(alone[k][e] == together[k][e] for k in alone if not k.startswith("_")), e
+        stats = EpisodeMetrics.latency_stats(st.lat[e, : counts[e]].tolist())
+        got = tuple(together[k][e] for k in ("latency_mean_s", "latency_p50_s", "latency_p95_s", "latency_max_s"))
+        assert got == stats, e
+        assert together["robot_distance_m"][e] == sum(st.rf[e, :, DIST].tolist())
