@@ -48,10 +48,7 @@ class PredictiveDispatcher(Dispatcher):
         self.step_s = self.env.decision_interval_s
         self.prior = prior
         if prior == "roster":
-            pickers = scenario.pickers
-            prior_fill_s = np.array(
-                [pickers.picker_class(i).fill_time_mean_s * pickers.fill_time_scale for i in range(self.n_pickers)]
-            )
+            prior_fill_s = np.array(scenario.pickers.mean_fill_times_s())
         self.prior_fill_s = prior_fill_s
         self.prior_weight = prior_weight
         self.margin_s = margin_s

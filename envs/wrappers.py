@@ -4,8 +4,9 @@ The env's own action gives every robot an order (``MultiDiscrete([n_pickers + 1]
 policies may instead use:
 
 - ``call`` — :class:`PickerCallWrapper`: ``MultiDiscrete([2] * n_pickers)``, 1 = "send a robot to picker i
-  now"; the nearest free robot goes (most-picked tray first). This is the decision the BFL and predictive
-  rules make, so the policy only has to learn *when* a picker needs a robot, not the routing.
+  now"; the nearest free robot goes, most urgent picker first (:func:`urgency_order`: least picking left by her
+  class mean fill time). This is the decision the BFL and predictive rules make, so the policy only has to learn
+  *when* a picker needs a robot, not the routing.
 - ``residual`` — :class:`BFLResidualWrapper`: ``MultiDiscrete([3] * n_pickers)`` over the BFL rule: per
   picker 0 = do what the BFL rule does, 1 = call a robot now, 2 = hold (no call even if BFL says NP). A policy
   that starts near "always 0" starts as the BFL dispatcher and learns where to depart from it.
@@ -81,10 +82,23 @@ class ActionAdapter:
         return ((state == RobotState.IDLE) | (state == RobotState.TO_STATION)) & room
 
 
+def urgency_order(mean_fill_s: np.ndarray, picked: np.ndarray) -> np.ndarray:
+    """(num_envs, n_pickers) picker indices, most urgent first: least picking seconds left by each picker's class
+    mean fill time (``picked``: the observation's feature, batched), ties by index. With robots scarce, the order
+    matters: ``predictive:roster`` scores 57.0 s on replay with it (its own) and 78.0 s serving fullest trays first."""
+    left = np.asarray(mean_fill_s, dtype=np.float64)[None, :] - np.asarray(picked, dtype=np.float64) * TIME_SCALE_S
+    return np.argsort(left, axis=1, kind="stable")
+
+
 class PickerCallActions(ActionAdapter):
-    """Mode ``call``: one yes/no per picker; each called, unserved picker gets the nearest free robot."""
+    """Mode ``call``: one yes/no per picker; each called, unserved picker gets the nearest free robot, most urgent
+    picker first (``urgency_order``)."""
 
     mode = "call"
+
+    def __init__(self, env: TrayDispatchEnv) -> None:
+        super().__init__(env)
+        self.mean_fill_s = np.array(env.scenario.pickers.mean_fill_times_s())
 
     @property
     def space(self) -> spaces.Space:
@@ -101,8 +115,8 @@ class PickerCallActions(ActionAdapter):
             return out
         free = self.free_robots(decoded)
         distances = self.layout.route_distances(decoded)
-        picked = decoded.picker("picked")
-        for picker in sorted(np.flatnonzero(wanted), key=lambda i: (-picked[i], i)):  # fullest tray first
+        urgency = urgency_order(self.mean_fill_s, decoded.picker("picked")[None, :])[0]
+        for picker in (int(i) for i in urgency if wanted[i]):
             candidates = np.flatnonzero(free)
             if candidates.size == 0:
                 break

@@ -21,7 +21,7 @@ from gymnasium.vector.utils import batch_space
 from envs.features import FILL_FEATURES
 from envs.layout import PICKER_FEATURES, ROBOT_FEATURES, TIME_SCALE_S
 from envs.tray_dispatch import TrayDispatchEnv
-from envs.wrappers import BFL_NP_THRESHOLD, BFL_REFRACTORY_S, make_action_adapter
+from envs.wrappers import BFL_NP_THRESHOLD, BFL_REFRACTORY_S, make_action_adapter, urgency_order
 from harvestsim.errors import ConfigError
 from harvestsim.world import RobotState
 
@@ -72,6 +72,7 @@ class VectorModes(VectorWrapper):
         n = env.num_envs
         robots = template.scenario.robots
         self.capacity = robots.capacity_trays
+        self._mean_fill_s = np.array(template.scenario.pickers.mean_fill_times_s())
         self.estimator = BatchedFillEstimator(self.layout, n, robots.speed_mps, robots.capacity_trays)
         self.single_action_space = self.adapter.space
         self.action_space = batch_space(self.single_action_space, n)
@@ -154,7 +155,7 @@ class VectorModes(VectorWrapper):
             return out
         free = batch.free_robots(self.capacity)
         distances = batch.route_distances()  # (n, n_robots, n_pickers)
-        order = np.argsort(-batch.picker("picked"), axis=1, kind="stable")  # fullest tray first, then index
+        order = urgency_order(self._mean_fill_s, batch.picker("picked"))  # most urgent first, as the single env
         envs = np.arange(n)
         for k in range(n_p):
             picker = order[:, k]

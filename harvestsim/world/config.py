@@ -156,6 +156,10 @@ class PickerConfig(_Validated):
         entry = self.class_mix[index % len(self.class_mix)]
         return entry if isinstance(entry, PickerClass) else PICKER_CLASSES[entry]
 
+    def mean_fill_times_s(self) -> tuple[float, ...]:
+        """Each picker's class mean tray-fill time (scaled): the crew roster, as a farm knows its pickers."""
+        return tuple(self.picker_class(i).fill_time_mean_s * self.fill_time_scale for i in range(self.n_pickers))
+
 
 @dataclass(frozen=True)
 class RobotConfig(_Validated):

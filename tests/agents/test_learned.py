@@ -193,6 +193,31 @@ def test_call_mode_sends_the_nearest_free_robot() -> None:
     assert sorted(orders[orders > 0].tolist()) == [3, 8]
 
 
+def test_call_mode_serves_the_most_urgent_picker_first_by_the_crew_roster() -> None:
+    """One free robot, two calls: it goes to the picker with the least picking left by her class mean fill time
+    (a fast picker at 300 s: 177 s left), not to the fuller tray (a slow picker at 600 s: 341 s left)."""
+    from envs.layout import PICKER_FEATURES, ROBOT_FEATURES
+
+    base = TrayDispatchEnv("polytunnel", obs_source="oracle")
+    obs, _ = base.reset(seed=0)
+    means = base.scenario.pickers.mean_fill_times_s()
+    fast, slow = means.index(min(means)), means.index(max(means))
+    obs = obs.copy()
+    n_f, n_r = len(PICKER_FEATURES), len(ROBOT_FEATURES)
+    picked = PICKER_FEATURES.index("picked")
+    obs[fast * n_f + picked], obs[slow * n_f + picked] = 300.0 / 1800.0, 600.0 / 1800.0
+    robots = 12 * n_f
+    for j in range(1, base.n_robots):  # all robots but robot 0 are on their way to a picker
+        row = robots + j * n_r
+        obs[row + 2 : row + 7] = 0.0
+        obs[row + ROBOT_FEATURES.index("state_to_picker")] = 1.0
+    calls = np.zeros(12, dtype=int)
+    calls[[fast, slow]] = 1
+    for mode in ("call", "residual"):
+        orders = make_action_adapter(mode, base).to_env(calls, obs)
+        assert orders.tolist() == [fast + 1, 0, 0, 0], mode
+
+
 def test_residual_mode_action_0_follows_the_bfl_rule() -> None:
     env = TrayDispatchEnv("polytunnel", obs_source="confusion", episode_s=900.0)
     adapter = make_action_adapter("residual", env)
