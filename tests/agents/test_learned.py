@@ -227,7 +227,7 @@ def test_residual_mode_action_0_follows_the_bfl_rule() -> None:
     for _ in range(180):
         wanted, _ = rule.predict(obs)
         calling = rule.calling(env.layout.decode(obs)) & (env.layout.decode(obs).picker("assigned") < 0.5)
-        if calling.sum() <= 1:  # with one caller FCFS and fullest-first agree
+        if calling.sum() <= 1:  # with one caller FCFS and most-urgent-first agree
             np.testing.assert_array_equal(adapter.to_env(np.zeros(12, dtype=int), obs), wanted)
             compared += int(calling.sum() == 1 and wanted.any())
         hold = adapter.to_env(np.full(12, 2), obs)
