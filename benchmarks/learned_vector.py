@@ -174,6 +174,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--ent-coef", type=float, default=0.0)
     p.add_argument("--imitation-envs", type=int, default=64, help="worlds for the imitation part")
     p.add_argument("--imitation-threads", type=int, default=2, help="torch threads for the imitation part")
+    p.add_argument("--imitation-lead", type=float, default=105.0,
+                   help="seconds the teacher calls before the oracle would (105: predictive:roster's margin, "
+                        "tuned on validation seeds; 0 = the oracle's own calls)")
     p.add_argument("--torch-threads", type=int, default=1)
     p.add_argument("--picker-hidden", type=int, default=64, help="width of the per-picker actor")
     p.add_argument("--out", type=Path, default=Path("runs/learned_vector"))
@@ -207,7 +210,7 @@ def main(argv: list[str] | None = None) -> int:
         results["runs"].append(run("native-long-s0", replace(cfg, max_minutes=args.long_minutes), out, args.episodes))
     if "imitation" in parts or "imitation-long" in parts:
         dagger = replace(cfg, n_envs=args.imitation_envs, imitation_timesteps=10**8, learning_rate=1e-4,
-                         torch_threads=args.imitation_threads)
+                         torch_threads=args.imitation_threads, imitation_lead_s=args.imitation_lead)
         if "imitation" in parts:
             for seed in range(args.seeds):
                 results["runs"].append(run(f"imitation-s{seed}", replace(dagger, seed=seed), out, args.episodes))

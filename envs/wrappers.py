@@ -85,7 +85,7 @@ class ActionAdapter:
 def urgency_order(mean_fill_s: np.ndarray, picked: np.ndarray) -> np.ndarray:
     """(num_envs, n_pickers) picker indices, most urgent first: least picking seconds left by each picker's class
     mean fill time (``picked``: the observation's feature, batched), ties by index. With robots scarce, the order
-    matters: ``predictive:roster`` scores 57.0 s on replay with it (its own) and 78.0 s serving fullest trays first."""
+    matters: ``predictive:roster``'s calls score 54.4 s on replay served in this order, 78.0 s fullest tray first."""
     left = np.asarray(mean_fill_s, dtype=np.float64)[None, :] - np.asarray(picked, dtype=np.float64) * TIME_SCALE_S
     return np.argsort(left, axis=1, kind="stable")
 
