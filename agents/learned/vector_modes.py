@@ -72,7 +72,6 @@ class VectorModes(VectorWrapper):
         n = env.num_envs
         robots = template.scenario.robots
         self.capacity = robots.capacity_trays
-        self._mean_fill_s = np.array(template.scenario.pickers.mean_fill_times_s())
         self.estimator = BatchedFillEstimator(self.layout, n, robots.speed_mps, robots.capacity_trays)
         self.single_action_space = self.adapter.space
         self.action_space = batch_space(self.single_action_space, n)
@@ -155,7 +154,7 @@ class VectorModes(VectorWrapper):
             return out
         free = batch.free_robots(self.capacity)
         distances = batch.route_distances()  # (n, n_robots, n_pickers)
-        order = urgency_order(self._mean_fill_s, batch.picker("picked"))  # most urgent first, as the single env
+        order = urgency_order(self.adapter.mean_fill_s, batch.picker("picked"))  # as the single env's adapter
         envs = np.arange(n)
         for k in range(n_p):
             picker = order[:, k]
