@@ -41,10 +41,12 @@ from .shipped import SHIPPED_STREAMS, json_sha256, jsonable, read_meta, write_st
 @dataclass(frozen=True)
 class DefaultLibrarySpec:
     """What the default library is made of (part of its cache paths, so a change builds a new one); ``detector``
-    is a spec (weights included) or a detector name for its defaults."""
+    is a spec (weights included) or a detector name for its defaults. Twelve sessions: perception quality varies
+    a lot from session to session (idle called NP 57-90 %, detection 57-98 % over these twelve), and three sessions
+    sat at the easy end of that spread."""
 
     detector: DetectorSpec = field(default_factory=DetectorSpec)
-    sessions: int = 3
+    sessions: int = 12
     minutes: float = 5.0
     seed: int = 0
     calibration_seed: int = 0

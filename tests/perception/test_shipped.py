@@ -38,7 +38,7 @@ def test_shipped_file_matches_what_the_code_would_build_today() -> None:
 
 def test_shipped_file_is_small_and_holds_only_small_per_frame_arrays() -> None:
     size = SHIPPED_STREAMS.stat().st_size + meta_path(SHIPPED_STREAMS).stat().st_size
-    assert size < 400_000
+    assert size < 80_000 * DefaultLibrarySpec().sessions  # a 5-min session of two pickers is about 57 kB
     meta, videos = read_streams()
     assert len(videos) == len(meta["videos"]) == DefaultLibrarySpec().sessions
     for info, arrays in zip(meta["videos"], videos, strict=True):
