@@ -405,6 +405,16 @@ def library_info(root: str | Path | None = None) -> list[dict[str, Any]]:
                 "detected": float(seen.sum() / max(labelled.sum(), 1)),
                 "fl_accuracy": float((fl[seen] == gt[seen]).mean()) if seen.any() else float("nan"),
                 "confusion": entries_confusion(entries),  # per sub-activity and MOR-height band
+                "per_video": [video_row(e) for e in entries],
             }
         )
     return rows
+
+
+def video_row(entry: LibraryEntry) -> dict[str, Any]:
+    """One video's share of labelled picker-frames with an FL label and its FL confusion: sessions differ far more
+    than frames within one, so a library's pooled numbers hide which videos are hard."""
+    labelled = entry.gt_class >= 0
+    seen = labelled & (entry.fl >= 0)
+    return {"video": "/".join(Path(entry.video).parts[-2:]), "picker_frames": int(labelled.sum()),
+            "detected": float(seen.sum() / max(labelled.sum(), 1)), "confusion": entries_confusion([entry])}

@@ -175,4 +175,20 @@ def run_info(args: argparse.Namespace) -> int:
             from perception.activity.scores import format_confusion
 
             print(format_confusion(r["confusion"], f"\n{r['library']}: FL per sub-activity and MOR-height band"))
+            print(per_video_table(r["library"], r.get("per_video", [])))
     return 0
+
+
+def per_video_table(library: str, videos: list[dict]) -> str:
+    """Detection and FL accuracy (%) per video: how much the library's sessions differ."""
+    def pct(v: float) -> str:
+        return "–" if math.isnan(v) else f"{100 * v:.1f}"
+
+    lines = [f"\n{library}: per video (% of labelled picker-frames with an FL label; FL accuracy %)",
+             f"{'video':<28}{'picker-frames':>14}{'detected':>10}{'picking':>9}{'idle':>7}{'walking':>9}{'balanced':>10}"]
+    for v in videos:
+        c = v["confusion"]
+        acc = {k: c.per_activity[k].accuracy for k in ("picking", "idle", "walking")}
+        lines.append(f"{v['video']:<28}{v['picker_frames']:>14}{pct(v['detected']):>10}{pct(acc['picking']):>9}"
+                     f"{pct(acc['idle']):>7}{pct(acc['walking']):>9}{pct(c.balanced_accuracy):>10}")
+    return "\n".join(lines)

@@ -89,6 +89,11 @@ def test_info_and_cache_location(tiny_library, monkeypatch: pytest.MonkeyPatch, 
     root, name, *_ = tiny_library
     rows = {r["library"]: r for r in library_info(root)}
     assert rows[name]["videos"] == 2 and rows[name]["frames"] == 160 and 0 <= rows[name]["fl_accuracy"] <= 1
+    per_video = rows[name]["per_video"]  # one row per video; pooled over them, the library's own numbers
+    assert len(per_video) == 2 and len({v["video"] for v in per_video}) == 2
+    assert sum(v["picker_frames"] for v in per_video) == rows[name]["picker_frames"]
+    pooled = sum(v["detected"] * v["picker_frames"] for v in per_video) / rows[name]["picker_frames"]
+    assert pooled == pytest.approx(rows[name]["detected"])
     monkeypatch.setenv("HARVESTSIM_CACHE_DIR", str(tmp_path / "x"))
     assert cache_root() == tmp_path / "x"
     monkeypatch.delenv("HARVESTSIM_CACHE_DIR")

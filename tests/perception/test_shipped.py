@@ -121,3 +121,13 @@ def test_export_default_cli_checks_and_validates(capsys) -> None:
     assert "matches the code" in capsys.readouterr().out
     assert main(["library", "export-default", "--out", "streams.txt"]) == 2
     assert "--out" in capsys.readouterr().err
+
+
+def test_library_info_prints_one_row_per_shipped_session(tmp_path: Path, capsys) -> None:
+    assert main(["library", "info", "--cache-dir", str(tmp_path / "empty")]) == 0
+    out = capsys.readouterr().out
+    table = out.split("default: per video")[1].splitlines()[2:]
+    rows = [line.split() for line in table if line.strip()]
+    assert len(rows) == DefaultLibrarySpec().sessions == len({r[0] for r in rows})
+    for r in rows:  # picker-frames, then percentages (or "–" where a session has none of that sub-activity)
+        assert int(r[1]) > 0 and all(v == "–" or 0.0 <= float(v) <= 100.0 for v in r[2:])
