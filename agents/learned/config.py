@@ -61,7 +61,9 @@ class TrainConfig:
     # (one episode of every env per round), 0 = none; native vector env and action mode "call" only.
     imitation_timesteps: int = 0
     imitation_lr: float = 1e-3
-    imitation_lead_s: float = 0.0  # the teacher calls this many seconds before the oracle would
+    # the teacher calls this many seconds before the oracle would; 105 s is predictive:roster's margin, tuned on
+    # validation seeds (with it the student scored 55.4 s on replay against 66.0 s with the oracle's own calls)
+    imitation_lead_s: float = 105.0
 
     def __post_init__(self) -> None:
         algo = algorithm(self.algo)
@@ -176,6 +178,7 @@ class TrainConfig:
             raise ConfigError(f"training config has unknown fields: {', '.join(unknown)}")
         data = dict(data)
         data.setdefault("vector", "sb3")  # runs saved before the native vector env stepped SB3's vec envs
+        data.setdefault("imitation_lead_s", 0.0)  # runs saved before the lead existed imitated the oracle's calls
         if "net_arch" in data:
             data["net_arch"] = tuple(data["net_arch"])
         return cls(**data)

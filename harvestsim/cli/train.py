@@ -50,8 +50,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--imitation-timesteps", type=non_negative_int, default=0,
                         help="DAgger steps imitating the privileged oracle before RL (native vector env, call "
                         "actions; one episode of every env per round; 0 = none)")
-    parser.add_argument("--imitation-lead", type=non_negative_float, default=0.0, metavar="SECONDS",
-                        help="the imitated teacher calls this many seconds before the oracle would (default 0)")
+    parser.add_argument("--imitation-lead", type=non_negative_float, default=None, metavar="SECONDS",
+                        help="the imitated teacher calls this many seconds before the oracle would (default: "
+                        "105, predictive:roster's validation-tuned margin; 0 = the oracle's own calls)")
     parser.add_argument("--seed", type=non_negative_int, default=0,
                         help="training seed (episodes use disjoint env seeds)")
     parser.add_argument("--out", type=Path, required=True, help="run directory, e.g. runs/NAME")
@@ -99,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
         picker_hidden=args.picker_hidden,
         timesteps=args.timesteps,
         imitation_timesteps=args.imitation_timesteps,
-        imitation_lead_s=args.imitation_lead,
+        **({} if args.imitation_lead is None else {"imitation_lead_s": args.imitation_lead}),
         seed=args.seed,
         n_envs=args.n_envs,
         vector=args.vector,

@@ -178,3 +178,4 @@ def test_vector_backend_and_env_count_are_checked() -> None:
     with pytest.raises(ConfigError, match="no native vector env"):
         tiny("ppo", "native", obs="live")
     assert TrainConfig.from_dict({"algo": "ppo"}).vector == "sb3"  # runs saved before the field existed
+    assert TrainConfig.from_dict({"algo": "ppo"}).imitation_lead_s == 0.0  # saved before the lead: the oracle's calls
