@@ -58,6 +58,9 @@ class BackgroundConfig:
         "mog2": {"method": "mog2", "learning_rate": 0.001},
         "knn": {"method": "knn", "learning_rate": 0.001},
         "shadows": {"shadow_removal": True},
+        # finds more far and post-occluded pickers (library box recall 0.849 -> 0.885 at equal precision; see
+        # docs/perception.md, "Misses are a lever of their own"); not the default until the activity model is refitted
+        "far-pickers": {"threshold": 12.0, "join_gap": 0.35},
         "legacy": {  # the detector before the plate / normalisation work, kept for comparison
             "method": "mog2", "shadow_removal": True, "learning_rate": 0.002, "normalise": False, "align_px": 0,
             "use_plate": False, "close_px": 9, "min_area_fraction": 0.004, "max_area_fraction": 1.0,
