@@ -62,7 +62,7 @@ class TrainConfig:
     imitation_timesteps: int = 0
     imitation_lr: float = 1e-3
     # the teacher calls this many seconds before the oracle would; 105 s is predictive:roster's margin, tuned on
-    # validation seeds (with it the student scored 55.4 s on replay against 66.0 s with the oracle's own calls)
+    # validation seeds (3-session library: the student scored 55.4 s on replay with it, 66.0 s with the oracle's calls)
     imitation_lead_s: float = 105.0
 
     def __post_init__(self) -> None:
