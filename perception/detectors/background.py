@@ -29,7 +29,7 @@ class BackgroundConfig:
     """Settings of the background-subtraction detector (see ``PRESETS``)."""
 
     method: str = "plate"  # "plate" (reference difference, selective update), "mog2" or "knn"
-    threshold: float = 16.0  # plate: grey levels (largest channel) a pixel must differ from the reference by
+    threshold: float = 12.0  # plate: grey levels (largest channel) a pixel must differ from the reference by
     tolerance_px: int = 1  # plate: a pixel must differ from every reference pixel this close (residual shake, sway)
     history: int = 300  # mog2/knn
     var_threshold: float = 24.0  # mog2 varThreshold / knn dist2Threshold is 400 x this / 16
@@ -44,7 +44,7 @@ class BackgroundConfig:
     max_area_fraction: float = 0.5  # components larger than this share are a global change, not a person
     min_aspect: float = 0.8  # box height / width below this is not an upright person
     min_part_fraction: float = 0.00005  # smaller components are dropped before grouping
-    join_gap: float = 0.15  # join parts stacked within this share of the group's height (0 = no grouping)
+    join_gap: float = 0.35  # join parts stacked within this share of the group's height (0 = no grouping)
     split_aspect: float = 0.4  # try splitting blobs wider than this x their height (0 = never split)
     split_valley: float = 0.35  # split where a column holds less than this share of the fuller side's peak
     split_dip: float = 0.04  # or where the top edge sinks this share of the height between two heads (0 = off)
@@ -58,9 +58,9 @@ class BackgroundConfig:
         "mog2": {"method": "mog2", "learning_rate": 0.001},
         "knn": {"method": "knn", "learning_rate": 0.001},
         "shadows": {"shadow_removal": True},
-        # finds more far and post-occluded pickers (library box recall 0.849 -> 0.885 at equal precision; see
-        # docs/perception.md, "Misses are a lever of their own"); not the default until the activity model is refitted
-        "far-pickers": {"threshold": 12.0, "join_gap": 0.35},
+        # the default until 2026-12-17: misses more far and post-occluded pickers (library box recall 0.849 against
+        # 0.885 for today's default at equal precision; docs/perception.md, "Misses are a lever of their own")
+        "strict": {"threshold": 16.0, "join_gap": 0.15},
         "legacy": {  # the detector before the plate / normalisation work, kept for comparison
             "method": "mog2", "shadow_removal": True, "learning_rate": 0.002, "normalise": False, "align_px": 0,
             "use_plate": False, "close_px": 9, "min_area_fraction": 0.004, "max_area_fraction": 1.0,

@@ -84,12 +84,15 @@ def test_rendered_clip_with_plate_finds_both_pickers(tmp_path) -> None:
     distances = [np.full(n, 4.0), np.linspace(6.0, 7.5, n)]  # side by side in the image, touching
     video = load_video(write_labelled_video(tmp_path / "clip", timelines, cfg, seed=3, n_frames=n,
                                             distances=distances))
-    config = PipelineConfig(detector=DetectorSpec("background", BackgroundConfig(scale=1.0)))  # 160x120: keep size
+    # the shipped settings, which every video gets (model at half size, 80x60 here); at scale 1.0 without the
+    # full-resolution preset's larger kernels, noise fragments of a 160x120 frame cost precision (0.84 -> 0.70 with
+    # the threshold-12 default, 0.58-0.63 on other seeds even at threshold 16)
+    config = PipelineConfig(detector=DetectorSpec("background", BackgroundConfig()))
     det = config.detector.build(video)
     det.prepare(video)
     assert det.primed_from == "plate"
     q = detection_quality(video, config)
-    assert q.visible >= 2 * n - 2 and q.recall >= 0.85 and q.precision >= 0.7, q
+    assert q.visible >= 2 * n - 2 and q.recall >= 0.85 and q.precision >= 0.9, q
     legacy = detection_quality(video, PipelineConfig(detector=DetectorSpec("background",
                                                                            BackgroundConfig.preset("legacy"))))
     assert legacy.recall < q.recall
