@@ -75,6 +75,7 @@ class BenchmarkSpec:
     decision_interval_s: float = 5.0
     library: str = "default"
     cache_dir: str | None = None  # clip-library cache (None: the usual cache location)
+    camera_spacing_m: float | str | None = "visible"  # replay cameras along each row (ReplaySource)
     ladder: tuple[float, ...] = (0.5, 0.6, 0.7, 0.8, 0.9)  # confusion sensitivity = specificity levels
 
     def evaluation_spec(self, cond: Condition, obs: str) -> EvaluationSpec:
@@ -117,6 +118,8 @@ def plan(spec: BenchmarkSpec, rates: dict[str, float] | None) -> list[Condition]
                 conditions.append(Condition(agent, "confusion@replay", "confusion", kwargs))
             elif source == "replay":
                 kwargs = (("library", spec.library),) + ((("root", spec.cache_dir),) if spec.cache_dir else ())
+                if spec.camera_spacing_m != "visible":
+                    kwargs += (("camera_spacing_m", spec.camera_spacing_m),)
                 conditions.append(Condition(agent, source, source, kwargs))
             else:
                 conditions.append(Condition(agent, source, source))

@@ -9,12 +9,12 @@ from harvestsim.atomic import check_writable_dir
 from harvestsim.errors import UserInputError
 
 from .backend_options import add_backend_options, execution_from_args
+from .evaluate import add_replay_options, prepare_default_library
 from .library import add_library_arguments
 from .options import (
     add_agent_option,
     add_registry_option,
     add_scenario_option,
-    detector_spec,
     non_negative_int,
     plain_name,
     positive_float,
@@ -45,6 +45,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--name", default="benchmark", help="run name: results go to runs/<name>/")
     parser.add_argument("--out", type=Path, default=None, help="output directory (overrides runs/<name>)")
     add_library_arguments(parser)
+    add_replay_options(parser)
     add_backend_options(parser)
     parser.add_argument("--no-progress", action="store_true")
     add_scenario_overrides(parser)
@@ -91,14 +92,7 @@ def run(args: argparse.Namespace) -> int:
     rates = None
     if "replay" in sources or "confusion" in sources:
         if args.library == "default":
-            from perception.default_library import DefaultLibrarySpec, ensure_default_library, shipped_serves
-
-            spec = DefaultLibrarySpec(detector=detector_spec(args))
-            if shipped_serves(spec, args.cache_dir):  # nothing built, and the packaged streams fit: no build needed
-                print("replay library 'default': the streams shipped with the package (no build needed)")
-            else:
-                ensure_default_library(spec, args.cache_dir, progress,
-                                       execution=execution if execution.backend == "ray" else None)
+            prepare_default_library(args, execution)
         rates = perception_rates(args.library, args.cache_dir)
     spec = BenchmarkSpec(
         name=args.name,
@@ -110,6 +104,7 @@ def run(args: argparse.Namespace) -> int:
         episode_s=args.shift_minutes * 60.0,
         library=args.library,
         cache_dir=str(args.cache_dir) if args.cache_dir else None,
+        camera_spacing_m=args.camera_spacing,
         ladder=() if args.no_ladder else BenchmarkSpec.ladder,
     )
     rows = run_benchmark(spec, out, rates, progress=progress, execution=execution)

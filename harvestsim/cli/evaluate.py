@@ -34,6 +34,23 @@ def add_rate_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--persistence", type=probability, default=None, help="confusion source: error run persistence")
 
 
+def camera_spacing(text: str) -> float | str | None:
+    """``--camera-spacing``: metres between the cameras along a row, ``headland`` (one camera per row) or ``visible``
+    (the default: the library's filmed range)."""
+    word = text.strip().lower()
+    if word in ("headland", "visible"):
+        return None if word == "headland" else "visible"
+    return positive_float(text)
+
+
+def add_replay_options(parser: argparse.ArgumentParser) -> None:
+    """Settings of a source that replays a clip library: where the cameras stand (``ReplaySource``)."""
+    parser.add_argument(
+        "--camera-spacing", type=camera_spacing, default="visible", metavar="M",
+        help="replay: metres between the cameras along each row, each filming the pickers ahead of it (default: the "
+             "library's filmed range, 25 m), or 'headland' for one camera per row")
+
+
 def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
     """Scenario, observation-source and episode options shared by evaluate-like commands."""
     add_scenario_option(parser)
@@ -49,6 +66,7 @@ def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--no-progress", action="store_true", help="hide progress bars")
     add_library_arguments(parser)
+    add_replay_options(parser)
 
 
 def _source_settings(name: str) -> set[str]:
@@ -80,10 +98,16 @@ def obs_kwargs_from(args: argparse.Namespace) -> dict[str, float | str]:
     if bad:
         takes = [s for s in SOURCES if bad[0] in _source_settings(s)]
         raise UserInputError(f"--{bad[0]} applies only to --obs {' / '.join(takes)} (got --obs {args.obs})")
+    spacing = getattr(args, "camera_spacing", "visible")
     if reads_library(args.obs):
         kwargs["library"] = getattr(args, "library", "default")
         if getattr(args, "cache_dir", None) is not None:
             kwargs["root"] = str(args.cache_dir)
+        if spacing != "visible":
+            kwargs["camera_spacing_m"] = spacing
+    elif spacing != "visible":
+        raise UserInputError(f"--camera-spacing applies only to a source that replays a clip library (got --obs "
+                             f"{args.obs})")
     return kwargs
 
 
@@ -98,17 +122,28 @@ def validate_spec(spec) -> None:
     config = SOURCES.get(spec.obs).config_type()
     if config is not None:  # the source's settings (confusion rates) fail here, not in the first episode
         config(**spec.obs_kwargs)
+    elif reads_library(spec.obs):  # a replay source checks its settings when built; it loads the library lazily
+        SOURCES.get(spec.obs).load()(**spec.obs_kwargs)
 
 
 def prepare_observations(args: argparse.Namespace, execution=None) -> None:
     """For a source that replays the default clip library, build that library (with ``--detector``/``--weights``)
     first when it is missing (on Ray when ``execution`` is the ray backend)."""
     if reads_library(args.obs) and args.library == "default":
-        from perception.default_library import DefaultLibrarySpec, ensure_default_library
+        prepare_default_library(args, execution)
 
-        spec = DefaultLibrarySpec(detector=detector_spec(args))
-        ray = execution if execution is not None and execution.backend == "ray" else None
-        ensure_default_library(spec, args.cache_dir, not args.no_progress, execution=ray)
+
+def prepare_default_library(args: argparse.Namespace, execution=None) -> None:
+    """The default library for ``--detector``/``--weights``: the streams shipped with the package when they match
+    (nothing to build: a fresh install replays at once), else built in the cache (on Ray with that backend)."""
+    from perception.default_library import DefaultLibrarySpec, ensure_default_library, shipped_serves
+
+    spec = DefaultLibrarySpec(detector=detector_spec(args))
+    if shipped_serves(spec, args.cache_dir):
+        print("replay library 'default': the streams shipped with the package (no build needed)")
+        return
+    ray = execution if execution is not None and execution.backend == "ray" else None
+    ensure_default_library(spec, args.cache_dir, not args.no_progress, execution=ray)
 
 
 def register(sub: argparse._SubParsersAction) -> None:

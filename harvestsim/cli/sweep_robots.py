@@ -9,7 +9,7 @@ from harvestsim.atomic import check_writable_dir
 from harvestsim.errors import UserInputError
 
 from .backend_options import add_backend_options, execution_from_args
-from .evaluate import add_rate_options, obs_kwargs_from, prepare_observations, validate_spec
+from .evaluate import add_rate_options, add_replay_options, obs_kwargs_from, prepare_observations, validate_spec
 from .library import add_library_arguments
 from .options import add_obs_option, add_scenario_option, non_negative_int, positive_float, positive_int
 from .scenario_options import add_scenario_overrides, scenario_from_args, scenario_slug
@@ -41,6 +41,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_backend_options(parser)
     add_scenario_overrides(parser, robots=False)
     add_library_arguments(parser)
+    add_replay_options(parser)
     parser.set_defaults(handler=run)
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .evaluate import add_rate_options, obs_kwargs_from, prepare_observations
+from .evaluate import add_rate_options, add_replay_options, obs_kwargs_from, prepare_observations
 from .library import add_library_arguments
 from .options import (
     add_obs_option,
@@ -78,6 +78,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     add_library_arguments(parser)  # replay / live observations: which clip library
+    add_replay_options(parser)
     add_train_extras(parser)  # --config FILE, --seeds K, --backend / --ray-address / --jobs
     add_scenario_overrides(parser)
     parser.set_defaults(handler=run)

@@ -5,12 +5,11 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .evaluate import add_rate_options, obs_kwargs_from, prepare_observations
+from .evaluate import add_rate_options, add_replay_options, obs_kwargs_from, prepare_observations
 from .library import add_library_arguments
 from .options import (
     add_obs_option,
     add_scenario_option,
-    detector_spec,
     non_negative_int,
     positive_float,
     positive_int,
@@ -39,19 +38,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--shift-minutes", type=positive_float, default=30.0, help="episode length (default 30)")
     parser.add_argument("--seed", type=non_negative_int, default=0)
     add_library_arguments(parser)
+    add_replay_options(parser)
     parser.add_argument("--ray-address", default=None, metavar="ADDRESS",
                         help="auto or HOST:PORT of a running Ray cluster (default: start a local one)")
     parser.add_argument("--jobs", type=positive_int, default=None,
                         help="CPUs of the local Ray = concurrent trials (default: the cores, at most 4)")
     parser.add_argument("--no-progress", action="store_true")
     parser.set_defaults(handler=run)
-
-
-def shipped_default(args: argparse.Namespace) -> bool:
-    """Whether replay can use the streams shipped with the package (no library build needed)."""
-    from perception.default_library import DefaultLibrarySpec, shipped_serves
-
-    return shipped_serves(DefaultLibrarySpec(detector=detector_spec(args)), args.cache_dir)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -66,8 +59,7 @@ def run(args: argparse.Namespace) -> int:
     check_writable_dir(args.out)
     execution = Execution(backend="ray", jobs=args.jobs or default_jobs(), ray_address=args.ray_address)
     execution.check()  # start or reach Ray now: a bad address is one line
-    if not (args.obs == "replay" and args.library == "default" and shipped_default(args)):
-        prepare_observations(args)  # builds the default clip library when the shipped streams do not serve
+    prepare_observations(args)  # builds the default clip library when the shipped streams do not serve
     from agents.learned.tune import TuneSpec
 
     summary = tune_ppo(base, args.out, TuneSpec(trials=args.trials), progress=not args.no_progress)

@@ -38,6 +38,9 @@ def test_evaluate_writes_table_csv_and_json(tmp_path: Path, capsys: pytest.Captu
         (["--episodes", "0"], "--episodes: must be >= 1"),
         (["--episodes", "many"], "--episodes: expected an integer"),
         (["--shift-minutes", "-1"], "--shift-minutes: must be > 0"),
+        (["--obs", "oracle", "--camera-spacing", "10"], "--camera-spacing applies only to a source that replays"),
+        (["--obs", "replay", "--camera-spacing", "1"], "replay camera_spacing_m = 1.0 must be"),
+        (["--obs", "replay", "--camera-spacing", "near"], "--camera-spacing: expected a number"),
     ],
 )
 def test_bad_arguments_give_one_line_and_exit_2(args: list[str], message: str) -> None:
@@ -46,6 +49,27 @@ def test_bad_arguments_give_one_line_and_exit_2(args: list[str], message: str) -
     assert proc.returncode == 2
     err = proc.stderr.strip()
     assert message in err and "Traceback" not in err and len(err.splitlines()) == 1
+
+
+def test_camera_spacing_reaches_the_replay_source(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``--camera-spacing`` is a replay setting: saved with the run, and it changes which library frames are shown
+    (closer cameras see more pickers in the near band, so the shipped library's episode differs). On an empty cache
+    the shipped streams serve: nothing is built."""
+    cache = tmp_path / "cache"
+    base = ["evaluate", "--agent", "bfl", "--obs", "replay", "--episodes", "1", "--shift-minutes", "10",
+            "--no-progress", "--cache-dir", str(cache)]
+    runs = {}
+    for spacing in ("visible", "5", "headland"):
+        out = tmp_path / spacing
+        assert main([*base, "--camera-spacing", spacing, "--out", str(out)]) == 0
+        runs[spacing] = json.loads((out / "summary.json").read_text())[0]
+    assert "streams shipped with the package (no build needed)" in capsys.readouterr().out
+    assert not (cache / "library").exists() and not (cache / "videos").exists()
+    assert "camera_spacing_m" not in runs["visible"]["obs_kwargs"]
+    assert runs["5"]["obs_kwargs"]["camera_spacing_m"] == 5.0
+    assert runs["headland"]["obs_kwargs"]["camera_spacing_m"] is None
+    shown = {k: r["metrics"]["replay_band_fallbacks"]["mean"] for k, r in runs.items()}
+    assert shown["headland"] > shown["visible"]  # beyond 25 m the far band runs out of library frames
 
 
 def test_help_everywhere() -> None:
