@@ -1,13 +1,13 @@
 """How many cameras per row? Dispatch latency on ``replay`` against the spacing of the row cameras.
 
-Run: ``.venv/bin/python -m benchmarks.camera_spacing [--spacings 25,15,10,7.5,5] [--episodes 40]`` (about 3 min on
-2 cores). A fixed camera films the pickers ahead of it; the closer the next camera, the nearer (and the better seen)
-every picker is (``ReplaySource(camera_spacing_m=...)``, ``harvestsim evaluate --camera-spacing``). Each agent runs on
-``replay`` at every spacing and on ``oracle`` (perfect perception), all on the same seeds, beside the all-manual
-``no-robots`` crew. Prints mean latency ± 95 % CI, the paired difference to no robots with its Wilcoxon p-value,
-the replay / oracle ratio and the band fallbacks per episode; writes ``runs/camera_spacing/`` (``camera_spacing.csv``,
-``camera_spacing.json``, ``camera_spacing.png``). Issue 12's dispatch targets: ``bfl:nearest`` on replay faster than
-no robots and within 1.3 x of itself on oracle.
+Run: ``.venv/bin/python -m benchmarks.camera_spacing [--spacings 25,15,10,7.5,5] [--episodes 40]`` (about 3 min
+on 2 cores, a progress bar per condition). A fixed camera films the pickers ahead of it; the closer the next
+camera, the nearer (and the better seen) every picker is (``ReplaySource(camera_spacing_m=...)``,
+``harvestsim evaluate --camera-spacing``). Each agent runs on ``replay`` at every spacing and on ``oracle`` (perfect
+perception), all on the same seeds, beside the all-manual ``no-robots`` crew. Prints mean latency ± 95 % CI, the
+paired difference to no robots with its Wilcoxon p-value, the replay / oracle ratio and the band fallbacks per
+episode; writes ``runs/camera_spacing/`` (``camera_spacing.csv``, ``camera_spacing.json``, ``camera_spacing.png``).
+Issue 12's dispatch targets: ``bfl:nearest`` on replay faster than no robots and within 1.3 x of itself on oracle.
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 from scipy import stats
+from tqdm import tqdm
 
 from agents.evaluation import EvaluationSpec, evaluate, mean_ci
 from harvestsim.atomic import atomic_save_figure, atomic_write_json, atomic_write_text, check_writable_dir
@@ -41,13 +42,17 @@ def _latency(episodes: list[dict]) -> np.ndarray:
 def study(agents: tuple[str, ...], spacings: tuple[float, ...], episodes: int, library: str,
           execution: Execution) -> list[dict]:
     """One row per (agent, spacing) on replay, plus each agent on oracle and no robots, all on seeds 0..n-1."""
+    bar = tqdm(total=1 + len(agents) * (1 + len(spacings)), desc="camera spacing", unit="condition")
     manual = _latency(_episodes("no-robots", "oracle", {}, episodes, execution))
+    bar.update()
     rows = [{"agent": "no-robots", "obs": "oracle", "spacing_m": None, **mean_ci(manual)}]
     for agent in agents:
         oracle = _latency(_episodes(agent, "oracle", {}, episodes, execution))
+        bar.update()
         rows.append({"agent": agent, "obs": "oracle", "spacing_m": None, **mean_ci(oracle)})
         for spacing in spacings:
             eps = _episodes(agent, "replay", {"library": library, "camera_spacing_m": spacing}, episodes, execution)
+            bar.update()
             lat = _latency(eps)
             diff = lat - manual
             rows.append({
@@ -57,6 +62,7 @@ def study(agents: tuple[str, ...], spacings: tuple[float, ...], episodes: int, l
                 "replay_over_oracle": float(lat.mean() / oracle.mean()),
                 "band_fallbacks": float(np.mean([e["replay_band_fallbacks"] for e in eps])),
             })
+    bar.close()
     return rows
 
 
