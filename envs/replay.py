@@ -49,6 +49,23 @@ def _pool(runs: np.ndarray) -> Pool | None:
     return np.cumsum(runs[:, 1] - runs[:, 0]).tolist(), [(int(a), int(b)) for a, b in runs]
 
 
+def check_camera_spacing(camera_spacing_m: float | str | None) -> float | None:
+    """``camera_spacing_m`` as metres (``"visible"``: the renderer's filmed range) or None (one headland camera);
+    a :class:`ConfigError` naming the value otherwise."""
+    render = RenderConfig()
+    if camera_spacing_m == "visible":
+        camera_spacing_m = render.max_distance_m
+    if camera_spacing_m is not None and (
+        not isinstance(camera_spacing_m, numbers.Real) or isinstance(camera_spacing_m, bool)
+        or not render.min_distance_m < float(camera_spacing_m) <= 1e4
+    ):
+        raise ConfigError(
+            f"replay camera_spacing_m = {camera_spacing_m!r} must be None (one headland camera) or metres in "
+            f"({render.min_distance_m}, 10000]"
+        )
+    return None if camera_spacing_m is None else float(camera_spacing_m)
+
+
 class ReplaySource:
     """Observation source ``replay``: FL labels replayed from a clip library (see module docstring)."""
 
@@ -76,17 +93,7 @@ class ReplaySource:
         render = RenderConfig()  # the camera the default library was filmed with
         self.focal_px = float(focal_px) if focal_px is not None else render.focal_scale * render.width
         self._min_distance_m = render.min_distance_m
-        if camera_spacing_m == "visible":
-            camera_spacing_m = render.max_distance_m
-        if camera_spacing_m is not None and (
-            not isinstance(camera_spacing_m, numbers.Real) or isinstance(camera_spacing_m, bool)
-            or not render.min_distance_m < float(camera_spacing_m) <= 1e4
-        ):
-            raise ConfigError(
-                f"replay camera_spacing_m = {camera_spacing_m!r} must be None (one headland camera) or metres in "
-                f"({render.min_distance_m}, 10000]"
-            )
-        self.camera_spacing_m = None if camera_spacing_m is None else float(camera_spacing_m)
+        self.camera_spacing_m = check_camera_spacing(camera_spacing_m)
         self._streams: ReplayStreams | None = None
 
     @property

@@ -9,7 +9,7 @@ from harvestsim.atomic import check_writable_dir
 from harvestsim.errors import UserInputError
 
 from .backend_options import add_backend_options, execution_from_args
-from .evaluate import add_replay_options, prepare_default_library
+from .evaluate import add_replay_options, check_replay_settings, prepare_default_library
 from .library import add_library_arguments
 from .options import (
     add_agent_option,
@@ -89,6 +89,11 @@ def run(args: argparse.Namespace) -> int:
     check_writable_dir(out)  # before the library build and the episodes
     execution = execution_from_args(args)  # Ray started or reached now: a bad address fails before the work
     progress = not args.no_progress
+    if args.camera_spacing != "visible":
+        if "replay" not in sources:
+            raise UserInputError("--camera-spacing applies only to the replay source "
+                                 f"(got --sources {','.join(sources)})")
+        check_replay_settings({"camera_spacing_m": args.camera_spacing})
     rates = None
     if "replay" in sources or "confusion" in sources:
         if args.library == "default":

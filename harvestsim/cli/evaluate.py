@@ -122,8 +122,15 @@ def validate_spec(spec) -> None:
     config = SOURCES.get(spec.obs).config_type()
     if config is not None:  # the source's settings (confusion rates) fail here, not in the first episode
         config(**spec.obs_kwargs)
-    elif reads_library(spec.obs):  # a replay source checks its settings when built; it loads the library lazily
-        SOURCES.get(spec.obs).load()(**spec.obs_kwargs)
+    check_replay_settings(spec.obs_kwargs)
+
+
+def check_replay_settings(obs_kwargs: dict) -> None:
+    """A replay setting that would fail the first episode fails now, before any library build (one line)."""
+    if "camera_spacing_m" in obs_kwargs:
+        from envs.replay import check_camera_spacing
+
+        check_camera_spacing(obs_kwargs["camera_spacing_m"])
 
 
 def prepare_observations(args: argparse.Namespace, execution=None) -> None:
