@@ -54,11 +54,12 @@ def study(agents: tuple[str, ...], spacings: tuple[float, ...], episodes: int, l
             eps = _episodes(agent, "replay", {"library": library, "camera_spacing_m": spacing}, episodes, execution)
             bar.update()
             lat = _latency(eps)
-            diff = lat - manual
+            diff = mean_ci(lat - manual)
             rows.append({
                 "agent": agent, "obs": "replay", "spacing_m": spacing, **mean_ci(lat),
-                "vs_no_robots_s": mean_ci(diff)["mean"], "vs_no_robots_ci95": mean_ci(diff)["ci95"],
-                "wilcoxon_p": float(stats.wilcoxon(lat, manual).pvalue), "faster_than_manual": int((diff < 0).sum()),
+                "vs_no_robots_s": diff["mean"], "vs_no_robots_ci95": diff["ci95"],
+                "wilcoxon_p": float(stats.wilcoxon(lat, manual).pvalue),
+                "faster_than_manual": int((lat < manual).sum()),
                 "replay_over_oracle": float(lat.mean() / oracle.mean()),
                 "band_fallbacks": float(np.mean([e["replay_band_fallbacks"] for e in eps])),
             })

@@ -402,7 +402,7 @@ def library_info(root: str | Path | None = None) -> list[dict[str, Any]]:
                 "frames": int(sum(e.n_frames for e in entries)),
                 "picker_frames": int(labelled.sum()),
                 "p_share": float((acts[labelled] == picking).mean()) if labelled.any() else float("nan"),
-                "detected": float(seen.sum() / max(labelled.sum(), 1)),
+                "detected": detected_share(gt, fl),
                 "fl_accuracy": float((fl[seen] == gt[seen]).mean()) if seen.any() else float("nan"),
                 "confusion": entries_confusion(entries),  # per sub-activity and MOR-height band
                 "per_video": [video_row(e) for e in entries],
@@ -414,7 +414,11 @@ def library_info(root: str | Path | None = None) -> list[dict[str, Any]]:
 def video_row(entry: LibraryEntry) -> dict[str, Any]:
     """One video's share of labelled picker-frames with an FL label and its FL confusion: sessions differ far more
     than frames within one, so a library's pooled numbers hide which videos are hard."""
-    labelled = entry.gt_class >= 0
-    seen = labelled & (entry.fl >= 0)
-    return {"video": "/".join(Path(entry.video).parts[-2:]), "picker_frames": int(labelled.sum()),
-            "detected": float(seen.sum() / max(labelled.sum(), 1)), "confusion": entries_confusion([entry])}
+    return {"video": "/".join(Path(entry.video).parts[-2:]), "picker_frames": int((entry.gt_class >= 0).sum()),
+            "detected": detected_share(entry.gt_class, entry.fl), "confusion": entries_confusion([entry])}
+
+
+def detected_share(gt_class: np.ndarray, fl: np.ndarray) -> float:
+    """Share of labelled picker-frames (ground truth known) that have an FL label (the picker was detected)."""
+    labelled = np.asarray(gt_class) >= 0
+    return float((labelled & (np.asarray(fl) >= 0)).sum() / max(labelled.sum(), 1))
