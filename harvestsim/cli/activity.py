@@ -24,6 +24,9 @@ def register(sub) -> None:
                    help="sessions to fit on (default 24: 2 looks x 3 start distances x 4 sizes)")
     p.add_argument("--test-sessions", type=non_negative_int, default=6,
                    help="sessions held out for scoring, other world seeds (default 6; 0 = none)")
+    p.add_argument("--library-sessions", type=non_negative_int, default=24,
+                   help="extra fit sessions filmed as the default library is (polytunnel 640x480, 10 fps; "
+                        "default 24)")
     p.add_argument("--manual-sessions", type=non_negative_int, default=0,
                    help="extra fit sessions filmed without robots, the crew carrying its own trays (default 0)")
     p.add_argument("--manual-test-sessions", type=non_negative_int, default=0,
@@ -137,7 +140,8 @@ def run_train(args: argparse.Namespace) -> int:
         sessions=args.sessions, minutes=args.minutes, seed=args.seed, looks=looks, test_sessions=args.test_sessions,
         sizes=_sizes(args.size), fps_values=_floats("--fps", args.fps), starts=_floats("--starts", args.starts),
         detector=args.detector, manual_sessions=args.manual_sessions, manual_test_sessions=args.manual_test_sessions,
-        window=WindowConfig(fast_s=args.fast_s), weighting=args.weighting, threshold=args.threshold), "sessions",
+        library_sessions=args.library_sessions, window=WindowConfig(fast_s=args.fast_s), weighting=args.weighting,
+        threshold=args.threshold), "sessions",
         train_activity_model)
     print(f"fitted on {len(report.fit_sessions)} sessions, held out {len(report.test_sessions)} "
           f"({', '.join(report.test_sessions)})")

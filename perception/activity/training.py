@@ -86,7 +86,10 @@ class TrainingSpec:
     count through every combination like the digits of a number (look fastest, then start, size, frame rate), so
     the first len(looks) * len(starts) sessions cover every look-start pair, the next block the next size. Held-out
     sessions cycle each choice on its own period (look k % L, start k % S, size (k + k // S) % Z, rate k % R), so
-    a few of them already mix sizes, starts and looks. ``manual_sessions`` / ``manual_test_sessions`` more of each
+    a few of them already mix sizes, starts and looks. ``library_sessions`` more fit sessions (world seeds
+    ``seed + sessions + k``, starts cycling) are filmed as the default library is (``RenderConfig()``: polytunnel,
+    640x480, 10 fps), so the deployment's own look and size weigh most. ``manual_sessions`` /
+    ``manual_test_sessions`` more of each
     (seeds + 500, same cycling) are filmed without robots: the crew carries its full trays to the station itself, so
     the model sees transport, which the robot-served sessions never show."""
 
@@ -102,6 +105,7 @@ class TrainingSpec:
     window: WindowConfig = field(default_factory=WindowConfig)
     manual_sessions: int = 0
     manual_test_sessions: int = 0
+    library_sessions: int = 0  # extra fit sessions filmed like the default library (seeds seed + sessions + k)
     weighting: str = "pnp"  # how the fit weighs the sub-activities (perception.activity.weighting); shipped: pnp
     threshold: float | str = 0.5  # P(picking) threshold, or the rule choosing it (THRESHOLD_RULES); shipped: 0.5
 
@@ -124,10 +128,13 @@ class TrainingSpec:
             raise ConfigError(f"activity training sizes must be (width, height) pairs >= 32 px, got {self.sizes}")
         if not self.fps_values or any(not 1 <= f <= 120 for f in self.fps_values):
             raise ConfigError(f"activity training fps_values must be in [1, 120], got {self.fps_values}")
-        counts = (self.sessions, self.test_sessions, self.manual_sessions, self.manual_test_sessions)
-        if min(counts) < 0 or max(counts) > MANUAL_SEED_OFFSET:  # beyond it, two splits would share world seeds
-            raise ConfigError(f"activity training session counts must be in [0, {MANUAL_SEED_OFFSET}] (sessions, "
-                              f"test_sessions, manual_sessions, manual_test_sessions = {counts})")
+        counts = (self.sessions, self.test_sessions, self.manual_sessions, self.manual_test_sessions,
+                  self.library_sessions)
+        if min(counts) < 0 or max(*counts, self.sessions + self.library_sessions) > MANUAL_SEED_OFFSET:
+            # beyond it, two splits would share world seeds
+            raise ConfigError(f"activity training session counts must be in [0, {MANUAL_SEED_OFFSET}], sessions + "
+                              f"library_sessions too (sessions, test_sessions, manual_sessions, "
+                              f"manual_test_sessions, library_sessions = {counts})")
 
     def _specs(self, count: int, seed: int, held_out: bool = False, manual: bool = False) -> list[SessionSpec]:
         out = []
@@ -143,9 +150,17 @@ class TrainingSpec:
                                    float(self.fps_values[fps]), float(self.starts[start]), manual))
         return out
 
+    def _library_specs(self) -> list[SessionSpec]:
+        from harvestsim.video import RenderConfig
+
+        look = RenderConfig()
+        return [SessionSpec(self.seed + self.sessions + k, look.look, self.minutes, look.width, look.height,
+                            float(look.fps), float(self.starts[k % len(self.starts)]))
+                for k in range(self.library_sessions)]
+
     def split(self) -> tuple[list[SessionSpec], list[SessionSpec]]:
         """(fit, held-out) sessions; they never share a world seed."""
-        return ([*self._specs(self.sessions, self.seed),
+        return ([*self._specs(self.sessions, self.seed), *self._library_specs(),
                  *self._specs(self.manual_sessions, self.seed + MANUAL_SEED_OFFSET, manual=True)],
                 [*self._specs(self.test_sessions, self.seed + TEST_SEED_OFFSET, held_out=True),
                  *self._specs(self.manual_test_sessions, self.seed + TEST_SEED_OFFSET + MANUAL_SEED_OFFSET,
@@ -158,7 +173,8 @@ class TrainingSpec:
                 "fps": list(self.fps_values), "starts_m": list(self.starts), "detector": self.detector,
                 "window": self.window.to_dict(), "scenario": "paper-condensed (perception.default_library)",
                 "manual_sessions": self.manual_sessions, "manual_test_sessions": self.manual_test_sessions,
-                "weighting": self.weighting, "threshold": self.threshold, "fit": [s.name for s in fit],
+                "library_sessions": self.library_sessions, "weighting": self.weighting, "threshold": self.threshold,
+                "fit": [s.name for s in fit],
                 "held_out": [s.name for s in test]}
 
 

@@ -216,7 +216,7 @@ def test_cli_train_writes_a_model_that_loads(tmp_path: Path) -> None:
     out = tmp_path / "model.joblib"
     rc = main(["activity", "train", "--out", str(out), "--sessions", "1", "--test-sessions", "1", "--minutes",
                "0.5", "--size", "160x120", "--looks", "polytunnel", "--seed", "3", "--data", str(tmp_path / "d"),
-               "--jobs", "1", "--no-progress"])
+               "--library-sessions", "0", "--jobs", "1", "--no-progress"])
     assert rc == 0
     model = ActivityClassifier.load(out)
     assert model.metadata["training_data"]["fit"] and model.metadata["training_rows"] > 0
@@ -270,6 +270,27 @@ def test_manual_sessions_are_extra_never_shared_and_film_pickers_carrying_trays(
         TrainingSpec(sessions=501)  # its seeds would run into the manual sessions'
     assert session_scenario(fit[-1]).robots.n_robots == 0
     assert transport_frames(fit[-1]) > 0 and transport_frames(fit[0]) == 0  # the robots serve every tray
+
+
+def test_library_sessions_are_extra_fit_sessions_filmed_like_the_default_library() -> None:
+    from harvestsim.errors import ConfigError
+    from harvestsim.video import RenderConfig
+    from perception.activity.training import TrainingSpec
+
+    spec = TrainingSpec(sessions=4, test_sessions=2, library_sessions=4, sizes=((160, 120),), looks=("orchard",),
+                        starts=(4.0, 12.0))
+    fit, held_out = spec.split()
+    extra = fit[4:]
+    camera = RenderConfig()
+    assert len(fit) == 8 and all(s.look == "orchard" and s.width == 160 for s in fit[:4])
+    assert all((s.look, s.width, s.height, s.fps) == (camera.look, camera.width, camera.height, camera.fps)
+               for s in extra)
+    assert [s.seed for s in extra] == [104, 105, 106, 107] and [s.start_within_m for s in extra] == [4, 12, 4, 12]
+    seeds = [s.seed for s in fit + held_out]
+    assert len(set(seeds)) == len(seeds)
+    assert spec.describe()["library_sessions"] == 4 and len(spec.describe()["fit"]) == 8
+    with pytest.raises(ConfigError, match="library_sessions"):
+        TrainingSpec(sessions=300, library_sessions=201)  # seeds would run into the manual sessions'
 
 
 def test_fast_means_are_causal_streamed_like_batch_and_measure_the_last_fraction_of_a_second() -> None:
