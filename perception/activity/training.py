@@ -89,9 +89,8 @@ class TrainingSpec:
     a few of them already mix sizes, starts and looks. ``library_sessions`` more fit sessions (world seeds
     ``seed + sessions + k``, starts cycling) are filmed as the default library is (``RenderConfig()``: polytunnel,
     640x480, 10 fps), so the deployment's own look and size weigh most. ``manual_sessions`` /
-    ``manual_test_sessions`` more of each
-    (seeds + 500, same cycling) are filmed without robots: the crew carries its full trays to the station itself, so
-    the model sees transport, which the robot-served sessions never show."""
+    ``manual_test_sessions`` more of each (seeds + 500, same cycling) are filmed without robots: the crew carries its
+    full trays to the station itself, so the model sees transport, which the robot-served sessions never show."""
 
     sessions: int = 12
     minutes: float = 4.0
@@ -130,8 +129,8 @@ class TrainingSpec:
             raise ConfigError(f"activity training fps_values must be in [1, 120], got {self.fps_values}")
         counts = (self.sessions, self.test_sessions, self.manual_sessions, self.manual_test_sessions,
                   self.library_sessions)
-        if min(counts) < 0 or max(*counts, self.sessions + self.library_sessions) > MANUAL_SEED_OFFSET:
-            # beyond it, two splits would share world seeds
+        seed_blocks = (self.sessions + self.library_sessions, *counts[1:4])  # the seeds each block of splits uses
+        if min(counts) < 0 or max(seed_blocks) > MANUAL_SEED_OFFSET:  # beyond it, two blocks would share world seeds
             raise ConfigError(f"activity training session counts must be in [0, {MANUAL_SEED_OFFSET}], sessions + "
                               f"library_sessions too (sessions, test_sessions, manual_sessions, "
                               f"manual_test_sessions, library_sessions = {counts})")
