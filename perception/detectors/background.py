@@ -30,7 +30,9 @@ class BackgroundConfig:
 
     method: str = "plate"  # "plate" (reference difference, selective update), "mog2" or "knn"
     threshold: float = 12.0  # plate: grey levels (largest channel) a pixel must differ from the reference by
-    tolerance_px: int = 1  # plate: a pixel must differ from every reference pixel this close (residual shake, sway)
+    # plate: a pixel must differ from every reference pixel this close (residual shake, sway); in video pixels, so
+    # the model's reach is this x its scale (at least 1): 1 px at 640x480, 2 px at 320x240 and 160x120
+    tolerance_px: int = 2
     history: int = 300  # mog2/knn
     var_threshold: float = 24.0  # mog2 varThreshold / knn dist2Threshold is 400 x this / 16
     learning_rate: float = 0.01  # plate: per-frame update of background pixels; mog2/knn: model update (-1 = auto)
@@ -50,11 +52,15 @@ class BackgroundConfig:
     split_dip: float = 0.04  # or where the top edge sinks this share of the height between two heads (0 = off)
     prime_frames: int = 20  # frames sampled for the median reference when the video has no plate (0 = none)
     use_plate: bool = True  # prime from the video's background.png when present
-    scale: float = 0.5  # the model runs on frames resized by this factor (speed); masks come back full size
+    # the model runs on frames shrunk to at most ``working_height`` rows (never enlarged), so the morphology kernels
+    # (model pixels) do not swallow a far picker on a small video: 640x480 runs at half size, 320x240 and 160x120 at
+    # their own; masks come back full size. 0: resize by ``scale`` instead (1.0 = full resolution)
+    working_height: int = 240
+    scale: float = 0.5
 
     PRESETS: ClassVar[dict[str, dict]] = {
         "default": {},
-        "full-resolution": {"scale": 1.0, "tolerance_px": 2, "align_px": 8, "open_px": 5, "close_px": 13},
+        "full-resolution": {"working_height": 0, "scale": 1.0, "align_px": 8, "open_px": 5, "close_px": 13},
         "mog2": {"method": "mog2", "learning_rate": 0.001},
         "knn": {"method": "knn", "learning_rate": 0.001},
         "shadows": {"shadow_removal": True},
@@ -85,6 +91,9 @@ class BackgroundConfig:
                 raise ConfigError(f"background.{name} must be >= 0, got {getattr(self, name)}")
         if not 0.1 <= self.scale <= 1:
             raise ConfigError(f"background.scale must be in [0.1, 1], got {self.scale}")
+        if self.working_height != 0 and not 32 <= self.working_height <= 4320:
+            raise ConfigError(f"background.working_height must be 0 (use scale) or in [32, 4320] rows, "
+                              f"got {self.working_height}")
         if not 0 <= self.min_area_fraction < self.max_area_fraction <= 1:
             raise ConfigError(f"background.min_area_fraction/max_area_fraction must satisfy 0 <= min < max <= 1, "
                               f"got {self.min_area_fraction}, {self.max_area_fraction}")
@@ -129,7 +138,8 @@ class BackgroundDetector:
         elif c.method == "knn":
             self._model = cv2.createBackgroundSubtractorKNN(c.history, 400.0 * c.var_threshold / 16.0, c.shadow_removal)
         self._open, self._close = _ellipse(c.open_px), _ellipse(c.close_px)
-        self._tolerance = _ellipse(2 * c.tolerance_px + 1) if c.tolerance_px else None
+        self._tolerance: np.ndarray | None = None  # set per frame size (``_resize``): tolerance_px x model scale
+        self._tolerance_scale: float | None = None
         self._guard = _ellipse(2 * c.close_px + 1)  # no update next to foreground (a person's fringe)
         self._ref: np.ndarray | None = None  # float32 reference at model scale
         self._ref_gray: np.ndarray | None = None
@@ -179,12 +189,23 @@ class BackgroundDetector:
         self.primed_from = source
 
     # -- per frame -----------------------------------------------------------------------------------------
+    def model_scale(self, frame_height: int) -> float:
+        """The factor frames of this height are resized by before modelling (``working_height`` / height, at
+        most 1; ``scale`` when ``working_height`` is 0)."""
+        c = self.config
+        return min(1.0, c.working_height / max(1, frame_height)) if c.working_height else c.scale
+
     def _resize(self, frame: np.ndarray) -> np.ndarray:
-        s = self.config.scale
+        h, w = frame.shape[:2]
+        s = self.model_scale(h)
+        if s != self._tolerance_scale:
+            px = self.config.tolerance_px
+            self._tolerance = _ellipse(2 * max(1, round(px * s)) + 1) if px else None
+            self._tolerance_scale = s
         if s == 1.0:
             return frame
-        h, w = frame.shape[:2]
-        return cv2.resize(frame, (max(1, round(w * s)), max(1, round(h * s))), interpolation=cv2.INTER_AREA)
+        size = (max(1, round(w * s)), max(1, round(h * s)))
+        return cv2.resize(frame, size, interpolation=cv2.INTER_AREA)
 
     def _aligned(self, small: np.ndarray) -> np.ndarray:
         """``small`` shifted onto the reference by phase correlation (camera shake), as float32."""
@@ -210,7 +231,7 @@ class BackgroundDetector:
         return img * gain
 
     def foreground(self, frame: np.ndarray) -> np.ndarray:
-        """Cleaned foreground mask uint8 0/255 at the model's scale (``config.scale`` of the frame size)."""
+        """Cleaned foreground mask uint8 0/255 at the model's scale (``model_scale`` of the frame size)."""
         c = self.config
         small = self._resize(frame)
         if self._ref is None:  # never primed: the first frame is the reference

@@ -84,9 +84,9 @@ def test_rendered_clip_with_plate_finds_both_pickers(tmp_path) -> None:
     distances = [np.full(n, 4.0), np.linspace(6.0, 7.5, n)]  # side by side in the image, touching
     video = load_video(write_labelled_video(tmp_path / "clip", timelines, cfg, seed=3, n_frames=n,
                                             distances=distances))
-    # the shipped settings, which every video gets (model at half size, 80x60 here); at scale 1.0 without the
-    # full-resolution preset's larger kernels, noise fragments of a 160x120 frame cost precision (0.84 -> 0.70 with
-    # the threshold-12 default, 0.58-0.63 on other seeds even at threshold 16)
+    # the shipped settings, which every video gets: a 160x120 video is modelled at its own size (working_height
+    # 240 never enlarges) with a 2-pixel sway tolerance; modelled at half size (80x60, the default until 2026-12-17)
+    # the far picker is lost more often (recall 0.62-0.88 on seeds 3-5)
     config = PipelineConfig(detector=DetectorSpec("background", BackgroundConfig()))
     det = config.detector.build(video)
     det.prepare(video)
@@ -98,6 +98,23 @@ def test_rendered_clip_with_plate_finds_both_pickers(tmp_path) -> None:
     assert legacy.recall < q.recall
 
 
+def test_small_videos_are_modelled_at_their_own_size_so_a_far_picker_survives_the_opening() -> None:
+    for rows, expected in ((480, 0.5), (240, 1.0), (120, 1.0), (960, 0.25)):
+        assert BackgroundDetector().model_scale(rows) == expected
+    assert BackgroundDetector(BackgroundConfig.preset("full-resolution")).model_scale(480) == 1.0
+    plate = _scene()
+    frame = plate.copy()
+    frame[40:50, 100:104] = (30, 200, 240)  # a picker far down the row: 4 x 10 px of a 160x120 frame
+    found = {}
+    for name, config in (("default", BackgroundConfig()), ("half size", BackgroundConfig(working_height=0))):
+        det = BackgroundDetector(config)
+        det.prime_plate(plate)
+        found[name] = det.detect(frame, 0)
+    assert len(found["default"]) == 1 and len(found["half size"]) == 0  # 2 x 5 px at half size: opened away
+    x0, y0, x1, y1 = found["default"].boxes[0]
+    assert abs(x0 - 100) <= 1 and abs(y0 - 40) <= 1 and abs(x1 - 104) <= 1 and abs(y1 - 50) <= 1
+
+
 def test_config_validation_names_the_field() -> None:
     with pytest.raises(ConfigError, match=r"background\.method"):
         BackgroundConfig(method="vibe")
@@ -106,3 +123,5 @@ def test_config_validation_names_the_field() -> None:
     with pytest.raises(ConfigError, match="allowed"):
         BackgroundConfig.preset("nope")
     assert BackgroundConfig.preset("legacy").method == "mog2"
+    with pytest.raises(ConfigError, match=r"background\.working_height"):
+        BackgroundConfig(working_height=8)
