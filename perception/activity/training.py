@@ -129,7 +129,8 @@ class TrainingSpec:
             raise ConfigError(f"activity training fps_values must be in [1, 120], got {self.fps_values}")
         counts = (self.sessions, self.test_sessions, self.manual_sessions, self.manual_test_sessions,
                   self.library_sessions)
-        seed_blocks = (self.sessions + self.library_sessions, *counts[1:4])  # the seeds each block of splits uses
+        seed_blocks = (self.sessions + self.library_sessions, self.test_sessions, self.manual_sessions,
+                       self.manual_test_sessions)  # the world seeds each block of splits uses
         if min(counts) < 0 or max(seed_blocks) > MANUAL_SEED_OFFSET:  # beyond it, two blocks would share world seeds
             raise ConfigError(f"activity training session counts must be in [0, {MANUAL_SEED_OFFSET}], sessions + "
                               f"library_sessions too (sessions, test_sessions, manual_sessions, "

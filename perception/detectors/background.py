@@ -198,14 +198,18 @@ class BackgroundDetector:
     def _resize(self, frame: np.ndarray) -> np.ndarray:
         h, w = frame.shape[:2]
         s = self.model_scale(h)
-        if s != self._tolerance_scale:
-            px = self.config.tolerance_px
-            self._tolerance = _ellipse(2 * max(1, round(px * s)) + 1) if px else None
-            self._tolerance_scale = s
+        if s != self._tolerance_scale:  # once per video: its frames share one size
+            self._set_tolerance(s)
         if s == 1.0:
             return frame
-        size = (max(1, round(w * s)), max(1, round(h * s)))
-        return cv2.resize(frame, size, interpolation=cv2.INTER_AREA)
+        return cv2.resize(frame, (max(1, round(w * s)), max(1, round(h * s))), interpolation=cv2.INTER_AREA)
+
+    def _set_tolerance(self, scale: float) -> None:
+        """The sway-tolerance kernel for frames modelled at ``scale``: ``tolerance_px`` video pixels, at least one
+        model pixel (none when ``tolerance_px`` is 0)."""
+        px = self.config.tolerance_px
+        self._tolerance = _ellipse(2 * max(1, round(px * scale)) + 1) if px else None
+        self._tolerance_scale = scale
 
     def _aligned(self, small: np.ndarray) -> np.ndarray:
         """``small`` shifted onto the reference by phase correlation (camera shake), as float32."""
