@@ -5,7 +5,10 @@ Protocol: both classifiers are fitted on polytunnel sessions at 640x480 / 10 fps
 tested on held-out sessions (seeds ``seed + 1000 + k``) rendered as polytunnel 640x480 / 10 fps (the base), orchard,
 320x240, 160x120 and 25 fps. The paper classifier is the threshold rule (proposed set) calibrated twice: on the
 paper-preset picking + unloading clips (what the library used before) and on the same fit sessions. The temporal
-classifier is ``ActivityClassifier`` fitted on the fit sessions' window rows. Transfer drop = base balanced accuracy
+classifier is ``ActivityClassifier`` fitted on the fit sessions' window rows with the shipped recipe's settings
+(``TrainingSpec().fit_params()``), scored twice: with its threshold chosen on the fit sessions (the recipe's ``cv``
+rule) and at 0.5, the decision point its sample weights define (a threshold chosen on one look is fitted to that
+look; the row at 0.5 isolates what the features and trees carry over). Transfer drop = base balanced accuracy
 minus the variant's, in points. The shipped default model (``harvestsim activity train``: both looks, three sizes,
 other world seeds; these held-out seeds were held out there too) is scored on the same sessions, for reference.
 Last, the renderer check: with oracle masks, near pickers' per-frame motion
@@ -18,6 +21,7 @@ Sessions are rendered once under --data (default: the cache's activity/sessions)
 from __future__ import annotations
 
 import argparse
+import copy
 import sys
 import time
 from dataclasses import replace
@@ -47,6 +51,9 @@ VARIANTS: dict[str, dict] = {  # held-out test sets: what differs from the fitte
     "160x120": {"sizes": ((160, 120),)},
     "25fps": {"fps_values": (25.0,)},
 }
+
+
+TEMPORAL_AT_HALF = "temporal, threshold 0.5"
 
 
 def _paper_fl(sessions: list[SessionRows], calibration) -> FlConfusion:
@@ -119,21 +126,26 @@ def main() -> None:
     fit_specs, _ = base.split()
     tests = {v: replace(base, **VARIANTS[v]).split()[1] for v in variants}
     all_specs = [*fit_specs, *(s for specs in tests.values() for s in specs)]
-    rows = build_sessions(all_specs, data, jobs=args.jobs, progress=progress)
+    rows = build_sessions(all_specs, data, window=base.window, jobs=args.jobs, progress=progress)
     by_name = {s.name: r for s, r in zip(all_specs, rows, strict=True)}
     fit_rows = [by_name[s.name] for s in fit_specs]
-    model = fit_on(fit_rows, seed=0)
+    params = base.fit_params()  # the shipped recipe's method, fitted on the base sessions only
+    model = fit_on(fit_rows, 0, params.pop("window"), **params)
+    at_half = copy.copy(model)  # the same trees, P when P(picking) > 0.5
+    at_half.threshold = 0.5
     calibrations = {"paper (fit-session calibration)": _session_calibration(fit_rows)}
     if not args.no_paper_preset:
         calibrations = {"paper (paper-preset calibration)": _paper_preset_calibration(progress), **calibrations}
     from perception.activity.default import load_activity_model
 
     shipped = load_activity_model()  # fitted on other sessions (both looks, three sizes): not a transfer test
+    if shipped.window != base.window:
+        ap.error(f"the shipped model's windows {shipped.window.to_dict()} are not the recipe's {base.window.to_dict()}")
     results: dict[str, dict[str, FlConfusion]] = {}
     for v, specs in tests.items():
         test_rows = [by_name[s.name] for s in specs]
-        results[v] = {"temporal": confusion_of(test_rows, model), "temporal (shipped default model)":
-                      confusion_of(test_rows, shipped)}
+        results[v] = {"temporal": confusion_of(test_rows, model), TEMPORAL_AT_HALF: confusion_of(test_rows, at_half),
+                      "temporal (shipped default model)": confusion_of(test_rows, shipped)}
         for name, cal in calibrations.items():
             results[v][name] = _paper_fl(test_rows, cal)
     report, sep = _motion_check(data, args.probe_clips, progress) if args.probe_clips > 0 else ("", {})
@@ -157,17 +169,19 @@ def main() -> None:
             print(f"{clf:<36}" + "".join(f"{100 * (b - results[v][clf].balanced_accuracy):>10.1f}"
                                          for v in results if v != "base"))
     if "base" in results:
-        t = results["base"]["temporal"]
-        drops = [100 * (t.balanced_accuracy - results[v]["temporal"].balanced_accuracy) for v in results if v != "base"]
-        checks = [("idle called NP >= 85 %", t.per_activity["idle"].accuracy >= 0.85),
-                  ("picking called P >= 85 %", t.per_activity["picking"].accuracy >= 0.85),
-                  ("walking / transport called NP >= 90 %",
-                   all(not t.per_activity[a].scored or t.per_activity[a].accuracy >= 0.90
-                       for a in ("walking", "transport"))),
-                  ("balanced accuracy >= 0.85", t.balanced_accuracy >= 0.85),
-                  ("every transfer drop <= 5 points", bool(drops) and max(drops) <= 5.0)]
-        print("\nissue 12 targets, temporal classifier on held-out sessions: " +
-              "; ".join(f"{name}: {'yes' if ok else 'NO'}" for name, ok in checks))
+        for clf in ("temporal", TEMPORAL_AT_HALF):
+            t = results["base"][clf]
+            drops = [100 * (t.balanced_accuracy - results[v][clf].balanced_accuracy) for v in results if v != "base"]
+            checks = [("idle called NP >= 85 %", t.per_activity["idle"].accuracy >= 0.85),
+                      ("picking called P >= 85 %", t.per_activity["picking"].accuracy >= 0.85),
+                      ("walking / transport called NP >= 90 %",
+                       all(not t.per_activity[a].scored or t.per_activity[a].accuracy >= 0.90
+                           for a in ("walking", "transport"))),
+                      ("balanced accuracy >= 0.85", t.balanced_accuracy >= 0.85),
+                      ("every transfer drop <= 5 points", bool(drops) and max(drops) <= 5.0)]
+            chosen = "" if clf == TEMPORAL_AT_HALF else f" (threshold {model.threshold:.3f}, chosen on the fit)"
+            print(f"\nissue 12 targets, {clf}{chosen} on held-out sessions: "
+                  + "; ".join(f"{name}: {'yes' if ok else 'NO'}" for name, ok in checks))
     if report:
         print("\nrenderer check, oracle masks, near-picker probe clips (per-frame statistics, MOR h/s):")
         print(report)

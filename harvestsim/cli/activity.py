@@ -41,12 +41,17 @@ def register(sub) -> None:
                    "through looks x starts x sizes x frame rates")
     p.add_argument("--starts", default="4,12,20",
                    help="metres from the camera the pickers start within, cycled: near / mid / far (default 4,12,20)")
-    p.add_argument("--fast-s", type=non_negative_float, default=0.0,
-                   help="seconds of the switch-detecting fast means (default 0: the shipped model's features)")
+    p.add_argument("--fast-s", type=non_negative_float, default=0.5,
+                   help="seconds of the switch-detecting fast means (default 0.5, as shipped; 0 = none)")
     _add_weighting(p, "pnp", "P and NP halves, as in the shipped model")
-    p.add_argument("--threshold", type=_threshold, default=0.5,
-                   help="P(picking) threshold: a number in (0, 1) (default 0.5, as shipped), cv (best out-of-fold "
-                        "balanced accuracy) or cv-pick-idle (out-of-fold picking and idle accuracies equal)")
+    p.add_argument("--threshold", type=_threshold, default="cv",
+                   help="P(picking) threshold: a number in (0, 1), cv (best out-of-fold balanced accuracy, 3 folds "
+                        "by session; default, as shipped) or cv-pick-idle (out-of-fold picking and idle accuracies "
+                        "equal)")
+    p.add_argument("--max-iter", type=positive_int, default=200,
+                   help="boosting rounds of the estimator (default 200, as shipped)")
+    p.add_argument("--max-leaf-nodes", type=positive_int, default=16,
+                   help="leaves per boosted tree, at least 2 (default 16, as shipped)")
     _add_fit_options(p, "sessions are rendered", "sessions")
     p.set_defaults(handler=run_train)
     c = act.add_parser("train-clips", help="draw paper-preset clips, perceive them, fit and score the classifier",
@@ -141,7 +146,7 @@ def run_train(args: argparse.Namespace) -> int:
         sizes=_sizes(args.size), fps_values=_floats("--fps", args.fps), starts=_floats("--starts", args.starts),
         detector=args.detector, manual_sessions=args.manual_sessions, manual_test_sessions=args.manual_test_sessions,
         library_sessions=args.library_sessions, window=WindowConfig(fast_s=args.fast_s), weighting=args.weighting,
-        threshold=args.threshold), "sessions",
+        threshold=args.threshold, max_iter=args.max_iter, max_leaf_nodes=args.max_leaf_nodes), "sessions",
         train_activity_model)
     print(f"fitted on {len(report.fit_sessions)} sessions, held out {len(report.test_sessions)} "
           f"({', '.join(report.test_sessions)})")

@@ -77,6 +77,7 @@ class SessionSpec:
 
 TEST_SEED_OFFSET = 1000  # held-out sessions use world seeds seed + 1000 + k: never the fitted ones
 MANUAL_SEED_OFFSET = 500  # sessions without robots: seeds seed + 500 + k (held out: seed + 1500 + k)
+SHIPPED_FAST_S = 0.5  # the shipped recipe's switch-detecting fast means (WindowConfig.fast_s), in s
 
 
 @dataclass(frozen=True)
@@ -101,12 +102,14 @@ class TrainingSpec:
     fps_values: tuple[float, ...] = (10.0,)
     starts: tuple[float, ...] = (4.0, 12.0, 20.0)
     detector: str = "background"
-    window: WindowConfig = field(default_factory=WindowConfig)
+    window: WindowConfig = field(default_factory=lambda: WindowConfig(fast_s=SHIPPED_FAST_S))
     manual_sessions: int = 0
     manual_test_sessions: int = 0
     library_sessions: int = 0  # extra fit sessions filmed like the default library (seeds seed + sessions + k)
     weighting: str = "pnp"  # how the fit weighs the sub-activities (perception.activity.weighting); shipped: pnp
-    threshold: float | str = 0.5  # P(picking) threshold, or the rule choosing it (THRESHOLD_RULES); shipped: 0.5
+    threshold: float | str = "cv"  # P(picking) threshold, or the rule choosing it (THRESHOLD_RULES); shipped: cv
+    max_iter: int = 200  # boosting rounds of the estimator (ActivityClassifier); shipped: 200
+    max_leaf_nodes: int = 16  # leaves per tree; shipped: 16
 
     def __post_init__(self) -> None:
         check_weighting(self.weighting, "activity training")
@@ -114,6 +117,9 @@ class TrainingSpec:
                 (not isinstance(self.threshold, str) and not 0 < self.threshold < 1):
             raise ConfigError(f"activity training threshold {self.threshold!r}: a number in (0, 1) or one of "
                               f"{', '.join(THRESHOLD_RULES)}")
+        if self.max_iter < 1 or self.max_leaf_nodes < 2:
+            raise ConfigError(f"activity training needs max_iter >= 1 and max_leaf_nodes >= 2 "
+                              f"(got {self.max_iter}, {self.max_leaf_nodes})")
         if not self.looks or any(lk not in _LOOKS for lk in self.looks):
             raise ConfigError(f"activity training looks {self.looks!r}: each must be one of {', '.join(_LOOKS)}")
         if self.sessions < 1 or self.test_sessions < 0:
@@ -166,6 +172,11 @@ class TrainingSpec:
                  *self._specs(self.manual_test_sessions, self.seed + TEST_SEED_OFFSET + MANUAL_SEED_OFFSET,
                               held_out=True, manual=True)])
 
+    def fit_params(self) -> dict:
+        """What ``fit_on`` takes from the recipe besides the rows: window, weighting, threshold, estimator size."""
+        return {"window": self.window, "weighting": self.weighting, "threshold": self.threshold,
+                "max_iter": self.max_iter, "max_leaf_nodes": self.max_leaf_nodes}
+
     def describe(self) -> dict:
         fit, test = self.split()
         return {"sessions": self.sessions, "test_sessions": self.test_sessions, "minutes": self.minutes,
@@ -174,6 +185,7 @@ class TrainingSpec:
                 "window": self.window.to_dict(), "scenario": "paper-condensed (perception.default_library)",
                 "manual_sessions": self.manual_sessions, "manual_test_sessions": self.manual_test_sessions,
                 "library_sessions": self.library_sessions, "weighting": self.weighting, "threshold": self.threshold,
+                "max_iter": self.max_iter, "max_leaf_nodes": self.max_leaf_nodes,
                 "fit": [s.name for s in fit],
                 "held_out": [s.name for s in test]}
 
@@ -363,8 +375,9 @@ def train_activity_model(spec: TrainingSpec, data_dir: str | Path, seed: int = 0
     """Render + perceive the spec's sessions under ``data_dir``, fit on the fit split, score both splits."""
     fit_specs, test_specs = spec.split()
     sessions = build_sessions([*fit_specs, *test_specs], data_dir, spec.detector, spec.window, jobs, progress)
-    return fit_and_score(sessions[: len(fit_specs)], sessions[len(fit_specs) :], seed, spec.window,
-                         {"training_data": spec.describe()}, weighting=spec.weighting, threshold=spec.threshold)
+    params = spec.fit_params()
+    return fit_and_score(sessions[: len(fit_specs)], sessions[len(fit_specs) :], seed, params.pop("window"),
+                         {"training_data": spec.describe()}, **params)
 
 
 def fit_and_score(fit_rows: Sequence[SessionRows], test_rows: Sequence[SessionRows], seed: int,

@@ -161,6 +161,24 @@ def test_pick_idle_threshold_rule_equalises_out_of_fold_picking_and_idle_errors(
             TrainingSpec(threshold=bad)
 
 
+def test_training_spec_carries_the_estimator_size_threshold_rule_and_windows_into_the_fit() -> None:
+    from harvestsim.errors import ConfigError
+    from perception.activity.training import TrainingSpec, fit_on
+
+    spec = TrainingSpec(max_iter=7, max_leaf_nodes=3, threshold="cv", window=WindowConfig(short_s=1.0, long_s=4.0))
+    params = spec.fit_params()
+    model = fit_on(_toy_sessions(3), 0, params.pop("window"), max_bins=15, min_samples_leaf=20, **params)
+    est = model.estimator
+    assert (est.max_iter, est.max_leaf_nodes) == (7, 3) and model.window == spec.window
+    assert "out-of-fold" in model.metadata["threshold_rule"]  # chosen on folds, not the 0.5 default
+    assert spec.describe()["max_iter"] == 7 and spec.describe()["max_leaf_nodes"] == 3
+    shipped = TrainingSpec()
+    assert shipped.window.fast_s > 0 and shipped.threshold == "cv"  # the recipe behind the default model
+    for bad in ({"max_iter": 0}, {"max_leaf_nodes": 1}):
+        with pytest.raises(ConfigError, match="max_iter >= 1 and max_leaf_nodes >= 2"):
+            TrainingSpec(**bad)
+
+
 def test_load_refuses_a_model_for_other_features(tmp_path: Path) -> None:
     import json
 
