@@ -129,8 +129,7 @@ def main() -> None:
     rows = build_sessions(all_specs, data, window=base.window, jobs=args.jobs, progress=progress)
     by_name = {s.name: r for s, r in zip(all_specs, rows, strict=True)}
     fit_rows = [by_name[s.name] for s in fit_specs]
-    params = base.fit_params()  # the shipped recipe's method, fitted on the base sessions only
-    model = fit_on(fit_rows, 0, params.pop("window"), **params)
+    model = fit_on(fit_rows, 0, base.window, **base.fit_params())  # the shipped recipe, on the base sessions only
     at_half = copy.copy(model)  # the same trees, P when P(picking) > 0.5
     at_half.threshold = 0.5
     calibrations = {"paper (fit-session calibration)": _session_calibration(fit_rows)}

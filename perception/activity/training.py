@@ -173,9 +173,10 @@ class TrainingSpec:
                               held_out=True, manual=True)])
 
     def fit_params(self) -> dict:
-        """What ``fit_on`` takes from the recipe besides the rows: window, weighting, threshold, estimator size."""
-        return {"window": self.window, "weighting": self.weighting, "threshold": self.threshold,
-                "max_iter": self.max_iter, "max_leaf_nodes": self.max_leaf_nodes}
+        """What ``fit_on`` takes from the recipe besides the rows and ``window``: weighting, threshold, estimator
+        size."""
+        return {"weighting": self.weighting, "threshold": self.threshold, "max_iter": self.max_iter,
+                "max_leaf_nodes": self.max_leaf_nodes}
 
     def describe(self) -> dict:
         fit, test = self.split()
@@ -375,9 +376,8 @@ def train_activity_model(spec: TrainingSpec, data_dir: str | Path, seed: int = 0
     """Render + perceive the spec's sessions under ``data_dir``, fit on the fit split, score both splits."""
     fit_specs, test_specs = spec.split()
     sessions = build_sessions([*fit_specs, *test_specs], data_dir, spec.detector, spec.window, jobs, progress)
-    params = spec.fit_params()
-    return fit_and_score(sessions[: len(fit_specs)], sessions[len(fit_specs) :], seed, params.pop("window"),
-                         {"training_data": spec.describe()}, **params)
+    return fit_and_score(sessions[: len(fit_specs)], sessions[len(fit_specs) :], seed, spec.window,
+                         {"training_data": spec.describe()}, **spec.fit_params())
 
 
 def fit_and_score(fit_rows: Sequence[SessionRows], test_rows: Sequence[SessionRows], seed: int,

@@ -166,8 +166,7 @@ def test_training_spec_carries_the_estimator_size_threshold_rule_and_windows_int
     from perception.activity.training import TrainingSpec, fit_on
 
     spec = TrainingSpec(max_iter=7, max_leaf_nodes=3, threshold="cv", window=WindowConfig(short_s=1.0, long_s=4.0))
-    params = spec.fit_params()
-    model = fit_on(_toy_sessions(3), 0, params.pop("window"), max_bins=15, min_samples_leaf=20, **params)
+    model = fit_on(_toy_sessions(3), 0, spec.window, max_bins=15, min_samples_leaf=20, **spec.fit_params())
     est = model.estimator
     assert (est.max_iter, est.max_leaf_nodes) == (7, 3) and model.window == spec.window
     assert "out-of-fold" in model.metadata["threshold_rule"]  # chosen on folds, not the 0.5 default
