@@ -2,9 +2,18 @@
 
 from __future__ import annotations
 
+import os
+
 import pytest
+from hypothesis import settings
 
 from harvestsim.world import FieldConfig, PickerClass, PickerConfig, RobotConfig, ScenarioConfig
+
+# Property tests draw new examples on every local run (that is how they find bugs); CI (`.ci/run` sets
+# HARVESTSIM_HYPOTHESIS=ci) replays a fixed, derandomized set so a green commit stays green.
+settings.register_profile("ci", derandomize=True)
+if os.environ.get("HARVESTSIM_HYPOTHESIS") == "ci":
+    settings.load_profile("ci")
 
 # A picker that stands still and fills a tray in exactly 100 s of picking, walking at 1 m/s.
 STEADY = PickerClass(

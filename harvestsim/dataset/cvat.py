@@ -13,6 +13,7 @@ Mapping (documented in README "Labelled videos"):
 
 from __future__ import annotations
 
+import math
 import shutil
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping
@@ -115,9 +116,12 @@ def _task_meta(root: ET.Element, where: str) -> tuple[int, int, int, str]:
 
 def _float_attr(box: ET.Element, name: str, where: str) -> float:
     try:
-        return float(box.attrib[name])
+        value = float(box.attrib[name])
     except (KeyError, ValueError):
         raise DatasetError(f"{where}: <box> needs a numeric {name}= attribute") from None
+    if not math.isfinite(value):
+        raise DatasetError(f"{where}: <box> {name}={box.attrib[name]!r} is not a finite number")
+    return value
 
 
 def _track_labels(track, n_frames, width, height, activity_of, attribute, where) -> PickerLabels:

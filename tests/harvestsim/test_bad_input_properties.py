@@ -105,6 +105,18 @@ def test_cvat_xml_with_mutated_attributes_parses_or_raises_dataset_error(tmp_pat
         parse_cvat_xml(path)
 
 
+@pytest.mark.parametrize(("name", "value"), [("frame", "nan"), ("frame", "inf"), ("xtl", "nan"), ("ybr", "-inf")])
+def test_cvat_box_attributes_must_be_finite(tmp_path: Path, name: str, value: str) -> None:
+    """Found by the property test above: frame="nan" used to raise a bare ValueError from int()."""
+    old = f'{name}="'
+    i = XML.index(old)
+    j = XML.index('"', i + len(old))
+    path = tmp_path / "a.xml"
+    path.write_text(XML[: i + len(old)] + value + XML[j:])
+    with pytest.raises(DatasetError, match=f"{name}=.*not a finite number"):
+        parse_cvat_xml(path)
+
+
 @FAST
 @given(text=st.text(max_size=8) | st.floats(allow_nan=True).map(repr) | st.integers(-10**20, 10**20).map(str))
 def test_cli_number_types_return_a_valid_number_or_an_argparse_error(text: str) -> None:
