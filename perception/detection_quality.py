@@ -1,5 +1,6 @@
-"""How well an ODM finds the labelled pickers: box recall and precision at an IoU threshold, per video and pooled,
-plus the share of the frame covered by detections and the detector's own frame rate."""
+"""How well an ODM finds the labelled pickers: box recall and precision at an IoU threshold (and at a tight one,
+where a box must also fit the picker's height), per video and pooled, plus the share of the frame covered by
+detections and the detector's own frame rate."""
 
 from __future__ import annotations
 
@@ -10,6 +11,8 @@ import numpy as np
 
 from .pipeline import PipelineConfig
 from .tracking import match_to_ground_truth
+
+TIGHT_IOU = 0.6  # a box twice as tall as the picker (IoU 0.5 at most) counts at IoU 0.3, not here
 
 
 @dataclass(frozen=True)
@@ -23,6 +26,7 @@ class DetectionQuality:
     foreground: float  # mean share of the frame covered by detection masks (NaN without frames)
     frames: int
     seconds: float  # detector time (priming included)
+    found_tight: int = 0  # visible pickers matched one-to-one at IoU >= TIGHT_IOU (a box that fits her)
 
     @property
     def recall(self) -> float:
@@ -33,6 +37,14 @@ class DetectionQuality:
         return self.matched / self.detections if self.detections else float("nan")
 
     @property
+    def recall_tight(self) -> float:
+        return self.found_tight / self.visible if self.visible else float("nan")
+
+    @property
+    def precision_tight(self) -> float:
+        return self.found_tight / self.detections if self.detections else float("nan")
+
+    @property
     def fps(self) -> float:
         return self.frames / self.seconds if self.seconds > 0 else float("nan")
 
@@ -41,7 +53,7 @@ class DetectionQuality:
         fg = (self.foreground * self.frames + other.foreground * other.frames) / n if n else float("nan")
         return DetectionQuality(self.visible + other.visible, self.found + other.found,
                                 self.detections + other.detections, self.matched + other.matched, fg, n,
-                                self.seconds + other.seconds)
+                                self.seconds + other.seconds, self.found_tight + other.found_tight)
 
 
 def frame_box_matches(video, t: int, dets, min_iou: float = 0.3) -> tuple[int, int, int]:
@@ -60,7 +72,7 @@ def detection_quality(video, config: PipelineConfig | None = None, frames: list[
     detector = cfg.detector.build(video)
     detector.prepare(video, frames)
     seconds = time.perf_counter() - t0
-    visible = found = detections = matched = 0
+    visible = found = detections = matched = tight = 0
     fg_share: list[float] = []
     for t, frame in enumerate(frames):
         t0 = time.perf_counter()
@@ -68,6 +80,7 @@ def detection_quality(video, config: PipelineConfig | None = None, frames: list[
         seconds += time.perf_counter() - t0
         v, f, n = frame_box_matches(video, t, dets, min_iou)
         visible, found, matched, detections = visible + v, found + f, matched + f, detections + n
+        tight += frame_box_matches(video, t, dets, TIGHT_IOU)[1]
         fg_share.append(float(dets.masks.any(axis=0).mean()) if len(dets) else 0.0)
     fg = float(np.mean(fg_share)) if fg_share else float("nan")
-    return DetectionQuality(visible, found, detections, matched, fg, len(frames), seconds)
+    return DetectionQuality(visible, found, detections, matched, fg, len(frames), seconds, tight)

@@ -50,6 +50,8 @@ class BackgroundConfig:
     split_aspect: float = 0.4  # try splitting blobs wider than this x their height (0 = never split)
     split_valley: float = 0.35  # split where a column holds less than this share of the fuller side's peak
     split_dip: float = 0.04  # or where the top edge sinks this share of the height between two heads (0 = off)
+    split_own_rows: bool = True  # each side of a split spans its own body's rows (False: every row of its
+    # columns, the default until 2026-12-18, which gave a far picker her neighbour's shadow tip)
     prime_frames: int = 20  # frames sampled for the median reference when the video has no plate (0 = none)
     use_plate: bool = True  # prime from the video's background.png when present
     # the model runs on frames shrunk to at most ``working_height`` rows (never enlarged), so the morphology kernels
@@ -66,7 +68,8 @@ class BackgroundConfig:
         "shadows": {"shadow_removal": True},
         # the default until 2026-12-17: misses more far and post-occluded pickers (library box recall 0.849 against
         # 0.885 for today's default at equal precision; docs/perception.md, "Misses are a lever of their own")
-        "strict": {"threshold": 16.0, "join_gap": 0.15},
+        "strict": {"threshold": 16.0, "join_gap": 0.15, "split_own_rows": False},
+        "split-columns": {"split_own_rows": False},  # the default until 2026-12-18
         "legacy": {  # the detector before the plate / normalisation work, kept for comparison
             "method": "mog2", "shadow_removal": True, "learning_rate": 0.002, "normalise": False, "align_px": 0,
             "use_plate": False, "close_px": 9, "min_area_fraction": 0.004, "max_area_fraction": 1.0,
@@ -282,7 +285,8 @@ class BackgroundDetector:
         groups = _group_parts(parts, stats, c.join_gap) if c.join_gap > 0 else [([i], _box(stats, i)) for i in parts]
         people: list[tuple[list[int], np.ndarray]] = []
         for ids, box in groups:
-            people += _split_side_by_side(labels, ids, box, c.split_aspect, c.split_valley, c.split_dip, depth=2)
+            people += _split_side_by_side(labels, ids, box, c.split_aspect, c.split_valley, c.split_dip, depth=2,
+                                          join_gap=c.join_gap if c.split_own_rows else None)
         min_area, max_area = max(1.0, c.min_area_fraction * fg.size), c.max_area_fraction * fg.size
         sx, sy = w / fg.shape[1], h / fg.shape[0]
         masks, boxes, scores = [], [], []
@@ -328,10 +332,12 @@ def _group_parts(parts: list[int], stats: np.ndarray, join_gap: float) -> list[t
 
 
 def _split_side_by_side(labels: np.ndarray, ids: list[int], box: np.ndarray, aspect: float, valley: float,
-                        dip: float, depth: int) -> list[tuple[list[int], np.ndarray]]:
+                        dip: float, depth: int, join_gap: float | None = 0.0) -> list[tuple[list[int], np.ndarray]]:
     """Split a blob wider than ``aspect`` x its height into two pickers standing side by side: at its weakest
     column when that holds less than ``valley`` x the fuller column of either side, or where the blob's top edge
-    dips more than ``dip`` x its height between two heads."""
+    dips more than ``dip`` x its height between two heads. Each side spans the rows of its own body only
+    (:func:`_side_rows`), not a neighbour's foot or shadow that reaches past the cut; ``join_gap=None`` takes every
+    row of its columns instead."""
     x0, y0, x1, y1 = (int(v) for v in box)
     width, height = x1 - x0, y1 - y0
     if depth <= 0 or aspect <= 0 or width < aspect * height or width < 6:
@@ -355,8 +361,27 @@ def _split_side_by_side(labels: np.ndarray, ids: list[int], box: np.ndarray, asp
         return [(ids, box)]
     out = []
     for a, b in ((x0, x0 + cut), (x0 + cut, x1)):
-        rows = np.flatnonzero(inside[:, a - x0 : b - x0].any(axis=1))
-        if rows.size:
-            sub = np.array([a, y0 + rows[0], b, y0 + rows[-1] + 1])
-            out += _split_side_by_side(labels, ids, sub, aspect, valley, dip, depth - 1)
+        side = inside[:, a - x0 : b - x0]
+        rows = _column_rows(side) if join_gap is None else _side_rows(side, join_gap)
+        if rows is not None:
+            sub = np.array([a, y0 + rows[0], b, y0 + rows[1]])
+            out += _split_side_by_side(labels, ids, sub, aspect, valley, dip, depth - 1, join_gap)
     return out
+
+
+def _column_rows(side: np.ndarray) -> tuple[int, int] | None:
+    """First and last+1 row holding any of the side's pixels."""
+    rows = np.flatnonzero(side.any(axis=1))
+    return (int(rows[0]), int(rows[-1]) + 1) if rows.size else None
+
+
+def _side_rows(side: np.ndarray, join_gap: float) -> tuple[int, int] | None:
+    """First and last+1 row of one side of a split: the pieces grouped (as :func:`_group_parts` does) with the
+    side's largest piece. Pieces left out are the other picker's, cut off where she reaches past the cut column
+    (a foot, the tip of her shadow below a far picker); counting them doubled a far picker's MOR height."""
+    n, _, stats, _ = cv2.connectedComponentsWithStats(np.ascontiguousarray(side, np.uint8), connectivity=8)
+    if n <= 1:
+        return None
+    groups = _group_parts(list(range(1, n)), stats, join_gap)  # the first group grows from the largest piece
+    _, top, _, bottom = groups[0][1]
+    return int(top), int(bottom)

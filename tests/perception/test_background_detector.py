@@ -74,6 +74,29 @@ def test_two_side_by_side_people_are_split() -> None:
     assert abs(left[0] - 60) <= 2 and abs(right[2] - 104) <= 2 and abs(left[2] - 82) <= 4 and abs(right[0] - 82) <= 4
 
 
+def test_a_split_side_keeps_its_own_rows_not_the_neighbours_shadow_past_the_cut() -> None:
+    """A far picker beside a near one whose shadow reaches under her: her box must end at her own feet (the
+    shadow's tip used to double her height)."""
+    plate = _scene()
+    frame = plate.copy()
+    frame[40:70, 50:64] = (30, 200, 240)  # far picker, 36 px tall with her head
+    frame[34:40, 54:60] = (30, 200, 240)
+    frame[20:110, 66:96] = (240, 60, 30)  # near picker
+    frame[50:54, 64:66] = (240, 60, 30)  # her hand touches the far picker
+    frame[104:110, 52:66] = (20, 20, 20)  # her shadow's tip, under the far picker's column
+    boxes = {}
+    for name in ("default", "split-columns"):  # the latter: every row of a side's columns, the default until 12-18
+        det = BackgroundDetector(BackgroundConfig.preset(name))
+        det.prime_plate(plate)
+        d = det.detect(frame, 0)
+        assert len(d) == 2
+        boxes[name] = sorted(d.boxes.tolist())
+    far, near = boxes["default"]
+    assert abs(far[1] - 34) <= 2 and abs(far[3] - 70) <= 3, far  # not down to the shadow at row 110
+    assert abs(near[1] - 20) <= 2 and abs(near[3] - 110) <= 2 and abs(near[2] - 96) <= 2, near
+    assert boxes["split-columns"][0][3] >= 108 and boxes["split-columns"][1] == near
+
+
 def test_rendered_clip_with_plate_finds_both_pickers(tmp_path) -> None:
     from harvestsim.video import RenderConfig, write_labelled_video
 
@@ -93,6 +116,7 @@ def test_rendered_clip_with_plate_finds_both_pickers(tmp_path) -> None:
     assert det.primed_from == "plate"
     q = detection_quality(video, config)
     assert q.visible >= 2 * n - 2 and q.recall >= 0.85 and q.precision >= 0.9, q
+    assert 0 < q.found_tight <= q.found and q.recall_tight <= q.recall
     legacy = detection_quality(video, PipelineConfig(detector=DetectorSpec("background",
                                                                            BackgroundConfig.preset("legacy"))))
     assert legacy.recall < q.recall
