@@ -286,7 +286,7 @@ class BackgroundDetector:
         people: list[tuple[list[int], np.ndarray]] = []
         for ids, box in groups:
             people += _split_side_by_side(labels, ids, box, c.split_aspect, c.split_valley, c.split_dip, depth=2,
-                                          join_gap=c.join_gap if c.split_own_rows else None)
+                                          own_rows_gap=c.join_gap if c.split_own_rows else None)
         min_area, max_area = max(1.0, c.min_area_fraction * fg.size), c.max_area_fraction * fg.size
         sx, sy = w / fg.shape[1], h / fg.shape[0]
         masks, boxes, scores = [], [], []
@@ -332,12 +332,12 @@ def _group_parts(parts: list[int], stats: np.ndarray, join_gap: float) -> list[t
 
 
 def _split_side_by_side(labels: np.ndarray, ids: list[int], box: np.ndarray, aspect: float, valley: float,
-                        dip: float, depth: int, join_gap: float | None = 0.0) -> list[tuple[list[int], np.ndarray]]:
+                        dip: float, depth: int, *, own_rows_gap: float | None) -> list[tuple[list[int], np.ndarray]]:
     """Split a blob wider than ``aspect`` x its height into two pickers standing side by side: at its weakest
     column when that holds less than ``valley`` x the fuller column of either side, or where the blob's top edge
     dips more than ``dip`` x its height between two heads. Each side spans the rows of its own body only
-    (:func:`_side_rows`), not a neighbour's foot or shadow that reaches past the cut; ``join_gap=None`` takes every
-    row of its columns instead."""
+    (:func:`_side_rows`, grouping pieces within ``own_rows_gap``), not a neighbour's foot or shadow that reaches past
+    the cut; ``own_rows_gap=None`` takes every row of its columns instead."""
     x0, y0, x1, y1 = (int(v) for v in box)
     width, height = x1 - x0, y1 - y0
     if depth <= 0 or aspect <= 0 or width < aspect * height or width < 6:
@@ -362,10 +362,10 @@ def _split_side_by_side(labels: np.ndarray, ids: list[int], box: np.ndarray, asp
     out = []
     for a, b in ((x0, x0 + cut), (x0 + cut, x1)):
         side = inside[:, a - x0 : b - x0]
-        rows = _column_rows(side) if join_gap is None else _side_rows(side, join_gap)
+        rows = _column_rows(side) if own_rows_gap is None else _side_rows(side, own_rows_gap)
         if rows is not None:
             sub = np.array([a, y0 + rows[0], b, y0 + rows[1]])
-            out += _split_side_by_side(labels, ids, sub, aspect, valley, dip, depth - 1, join_gap)
+            out += _split_side_by_side(labels, ids, sub, aspect, valley, dip, depth - 1, own_rows_gap=own_rows_gap)
     return out
 
 
