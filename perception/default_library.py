@@ -74,8 +74,9 @@ def _config_hash(obj: Any) -> str:
 
 def _render_hash() -> str:
     from harvestsim.video import RenderConfig
+    from harvestsim.video.fingerprint import renderer_fingerprint
 
-    return _config_hash(asdict(RenderConfig()))
+    return _config_hash({**asdict(RenderConfig()), "code": renderer_fingerprint()})
 
 
 def cached_calibration(path: Path) -> Calibration | None:
@@ -185,8 +186,9 @@ def ensure_default_library(
 def default_recipe(spec: DefaultLibrarySpec | None = None) -> dict[str, Any]:
     """Everything the default library's streams depend on that the code fixes without building: the spec and its
     tag, the pipeline config, the FL classifier (the shipped model's content hash), the render config of the
-    clips, the filmed scenario and the library format."""
+    clips and a hash of the renderer's code, the filmed scenario and the library format."""
     from harvestsim.video import RenderConfig
+    from harvestsim.video.fingerprint import renderer_fingerprint
 
     from .activity.default import classifier_fingerprint
 
@@ -202,6 +204,7 @@ def default_recipe(spec: DefaultLibrarySpec | None = None) -> dict[str, Any]:
         "tag": spec.tag,
         "pipeline": asdict(PipelineConfig(detector=spec.detector)),
         "render": asdict(RenderConfig()),
+        "renderer_code": renderer_fingerprint(),
         "scenario": asdict(condensed_scenario()),
     })
 

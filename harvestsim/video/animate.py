@@ -156,9 +156,9 @@ class _Animator:
         """One berry per cycle: reach into the plant, twist it off, bring it over the hip tray, drop it; the torso
         leans in with each reach and the hips shift towards the canopy."""
         starts = p["cycle_starts"]
-        i = min(int(np.searchsorted(starts, tau, side="right") - 1), len(starts) - 2)
-        u = (tau - starts[i]) / max(starts[i + 1] - starts[i], 1e-6)
-        i %= len(p["arm"])
+        tau_c = tau % starts[-1]  # a run longer than the drawn cycles repeats them (it must never freeze mid-run)
+        i = min(int(np.searchsorted(starts, tau_c, side="right") - 1), len(starts) - 2)
+        u = (tau_c - starts[i]) / max(starts[i + 1] - starts[i], 1e-6)
         reach = _phase(u, 0.0, 0.28) * (1 - _phase(u, 0.55, 0.85))  # 0 over the tray, 1 in the plant
         grasp = float(0.28 < u < 0.55)
         pose[YAW] = self.side * np.pi / 2 + p["yaw_offset"] + 0.12 * (1 - reach) * np.sign(p["tray_x"]) * self.side

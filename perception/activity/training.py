@@ -10,10 +10,8 @@ training inputs with the matched picker's ground-truth sub-activity as target.
 
 from __future__ import annotations
 
-import hashlib
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
-from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +19,7 @@ import numpy as np
 from harvestsim.activity import ACTIVITY_CODES, Activity
 from harvestsim.errors import ConfigError, DatasetError
 from harvestsim.parallel import run_jobs
+from harvestsim.video.fingerprint import renderer_fingerprint
 
 from .model import SUBACTIVITIES, ActivityClassifier
 from .scores import FlConfusion, fl_confusion
@@ -28,20 +27,6 @@ from .weighting import check_weighting
 from .windows import WindowConfig
 
 _LOOKS = ("polytunnel", "orchard")
-
-
-@lru_cache(maxsize=1)
-def renderer_fingerprint() -> str:
-    """Short hash of the renderer's code (harvestsim.video, harvestsim.activity): a session folder is reused only
-    by the renderer that drew it (world-model changes are not tracked: its timelines are seeded)."""
-    import harvestsim
-
-    root = Path(harvestsim.__file__).parent
-    h = hashlib.sha256()
-    for path in sorted([*root.glob("video/*.py"), root / "activity.py"]):
-        h.update(path.name.encode())
-        h.update(path.read_bytes())
-    return h.hexdigest()[:8]
 
 
 THRESHOLD_GRID = np.round(np.arange(0.30, 0.951, 0.025), 3)

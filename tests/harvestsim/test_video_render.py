@@ -104,3 +104,19 @@ def test_config_validation_names_the_field(field: str, value: object) -> None:
 def test_unknown_preset() -> None:
     with pytest.raises(ConfigError, match="preset 'greenhouse'"):
         RenderConfig.preset("greenhouse")
+
+
+def test_a_long_picking_run_keeps_picking_to_its_end() -> None:
+    """The berry cycles drawn per run repeat: a 5-min run (longer than its drawn cycles) must not freeze after ~2 min
+    into a picker standing still over her tray, which the camera would see as idle (it did until 2026-12-18)."""
+    from harvestsim.video.animate import animate_picker
+    from harvestsim.video.figure import HAND_L, HAND_R
+    from harvestsim.video.scene import GEOMETRY
+
+    fps, n = 10.0, 3000
+    for side in (-1.0, 1.0):
+        anim = animate_picker([ActivitySegment(0, n, Activity.PICKING)], np.full(n, 8.0), fps, GEOMETRY["polytunnel"],
+                              side, np.random.default_rng(7))
+        hands = anim.poses[:, np.r_[HAND_L, HAND_R]]
+        spread = [float(hands[a : a + 200].std(axis=0).sum()) for a in range(0, n, 200)]
+        assert min(spread) > 0.5 * spread[0], spread  # every 20 s of the run moves the hands about as much
