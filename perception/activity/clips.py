@@ -15,8 +15,9 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from harvestsim.errors import ConfigError
+from harvestsim.video.fingerprint import renderer_fingerprint
 
-from .training import SessionRows, TrainReport, fit_and_score, perceive_session, renderer_fingerprint
+from .training import SessionRows, TrainReport, fit_and_score, perceive_session
 from .weighting import check_weighting
 from .windows import WindowConfig
 
