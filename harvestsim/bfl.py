@@ -10,7 +10,8 @@ Rules (pinned by ``tests/harvestsim/test_bfl.py``):
 1. **Window**: the BFL at frame t looks at the FL labels of frames t-4 … t (``BFL_WINDOW`` = 5 frames, half a
    second at 10 fps), counting missing frames as frames. Labels older than the window never vote, so after a
    detection gap the decision follows the fresh evidence only.
-2. **Votes**: every P or NP label in the window votes once; missing frames (-1) do not vote.
+2. **Votes**: every P or NP label in the window votes once; missing frames (-1: not detected, no flow yet, or
+   undecided, a window classifier's P(picking) inside its undecided band) do not vote.
 3. **Majority**: more P votes than NP → P; more NP than P → NP.
 4. **Ties** (equal votes, including no votes at all, possible only with fewer than 5 labels in the window)
    keep the BFL of the previous frame, so a decision changes only on a strict majority.

@@ -388,6 +388,7 @@ def library_info(root: str | Path | None = None) -> list[dict[str, Any]]:
             continue
         gt = np.concatenate([e.gt_class.ravel() for e in entries])
         fl = np.concatenate([e.fl.ravel() for e in entries])
+        det = np.concatenate([e.detected.ravel() for e in entries])
         labelled = gt >= 0
         seen = labelled & (fl >= 0)
         picking = ACTIVITY_CODES[Activity.PICKING]
@@ -402,7 +403,8 @@ def library_info(root: str | Path | None = None) -> list[dict[str, Any]]:
                 "frames": int(sum(e.n_frames for e in entries)),
                 "picker_frames": int(labelled.sum()),
                 "p_share": float((acts[labelled] == picking).mean()) if labelled.any() else float("nan"),
-                "detected": detected_share(gt, fl),
+                "detected": labelled_share(gt, det),
+                "decided": labelled_share(gt, fl >= 0),
                 "fl_accuracy": float((fl[seen] == gt[seen]).mean()) if seen.any() else float("nan"),
                 "confusion": entries_confusion(entries),  # per sub-activity and MOR-height band
                 "per_video": [video_row(e) for e in entries],
@@ -412,13 +414,15 @@ def library_info(root: str | Path | None = None) -> list[dict[str, Any]]:
 
 
 def video_row(entry: LibraryEntry) -> dict[str, Any]:
-    """One video's share of labelled picker-frames with an FL label and its FL confusion: sessions differ far more
-    than frames within one, so a library's pooled numbers hide which videos are hard."""
+    """One video's shares of labelled picker-frames detected and with an FL label, and its FL confusion: sessions
+    differ far more than frames within one, so a library's pooled numbers hide which videos are hard."""
     return {"video": "/".join(Path(entry.video).parts[-2:]), "picker_frames": int((entry.gt_class >= 0).sum()),
-            "detected": detected_share(entry.gt_class, entry.fl), "confusion": entries_confusion([entry])}
+            "detected": labelled_share(entry.gt_class, entry.detected),
+            "decided": labelled_share(entry.gt_class, entry.fl >= 0), "confusion": entries_confusion([entry])}
 
 
-def detected_share(gt_class: np.ndarray, fl: np.ndarray) -> float:
-    """Share of labelled picker-frames (ground truth known) that have an FL label (the picker was detected)."""
+def labelled_share(gt_class: np.ndarray, flag: np.ndarray) -> float:
+    """Share of labelled picker-frames (ground truth known) where ``flag`` holds: the picker was detected, or
+    has an FL label (detected, with flow, and not undecided)."""
     labelled = np.asarray(gt_class) >= 0
-    return float((labelled & (np.asarray(fl) >= 0)).sum() / max(labelled.sum(), 1))
+    return float((labelled & np.asarray(flag, bool)).sum() / max(labelled.sum(), 1))

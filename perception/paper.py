@@ -25,8 +25,9 @@ from .evaluation import (
     pool,
     score,
 )
+from .mcm import ThresholdClassifier
 from .pipeline import PipelineConfig
-from .report import figure_kde, figure_timelines, table_i, table_ii, table_iii, write_markdown
+from .report import figure_kde, figure_timelines, table_i, table_ii, table_iii, table_votes, write_markdown
 
 SUBSETS = ("picking", "unloading", "mixed")
 
@@ -127,6 +128,10 @@ def reproduce_paper(out_dir: Path, data: Path | None = None, config: PipelineCon
         f"Frames scored (proposed): {scores['proposed'].fl.n}; excluded (no detection / no flow): "
         f"{scores['proposed'].fl.n_missing}.",
         *(f"- Calibration note: {n}" for n in cal.notes),
+        "## Where the proposed rule goes wrong — mixed set, per sub-activity (%)",
+        "Share of the scored frames called P, and share on the P side of each attribute's threshold (a frame is P"
+        " when most attributes vote P).",
+        table_votes(ThresholdClassifier(cal, "proposed"), test),
         "## Figures",
         "![Fig. 5](fig5_kde.png)",
         "![Fig. 6](fig6_timelines.png)",

@@ -15,7 +15,7 @@ from harvestsim.atomic import atomic_save_figure, atomic_write_text
 from .attributes import ATTRIBUTE_ROLES, ROLE_UNITS
 from .calibration import K_VALUES, Calibration
 from .evaluation import Score
-from .mcm import SET_TITLES
+from .mcm import ATTRIBUTE_SETS, SET_TITLES, ThresholdClassifier
 from .pipeline import VideoPerception
 
 ROLE_TITLES = {"range_mag": "Range of magnitude", "cs": "Mean CS", "ori_max": "Max orientation",
@@ -71,6 +71,31 @@ def table_iii(scores: dict[str, Score]) -> str:
         s += (f"| {title} | {_pct(sc.fl.accuracy)} | {_pct(sc.fl.tnr)} | {_pct(sc.fl.tpr)} | "
               f"{_pct(sc.bfl.accuracy)} | {sc.fl.n} | {paper} |\n")
     return s
+
+
+def table_votes(classifier: ThresholdClassifier, results: list[VideoPerception]) -> str:
+    """Where a threshold set goes wrong: per ground-truth sub-activity, the share of scored frames called P and the
+    share on the P side of each attribute's threshold (needs the videos' sub-activity labels)."""
+    from harvestsim.activity import ACTIVITY_BY_CODE
+
+    labelled = [r for r in results if r.gt_activity is not None]
+    roles = ATTRIBUTE_SETS[classifier.attribute_set]
+    head = ("| Sub-activity | frames | called P | " + " | ".join(f"{ROLE_TITLES[r]} votes P" for r in roles) + " |\n"
+            + "|---" * (3 + len(roles)) + "|\n")
+    if not labelled:
+        return head + "| (no sub-activity labels) |" + " |" * (2 + len(roles)) + "\n"
+    codes = np.concatenate([r.gt_activity[r.detected] for r in labelled])
+    attributes = np.concatenate([r.attributes[r.detected] for r in labelled])
+    margins = classifier.margins(attributes)
+    scored = np.all(np.isfinite(margins), axis=1) & (codes >= 0)
+    called = classifier.predict(attributes)
+    rows = []
+    for code, activity in enumerate(ACTIVITY_BY_CODE):
+        sel = scored & (codes == code)
+        if sel.any():
+            votes = " | ".join(_pct(float(v)) for v in (margins[sel] > 0).mean(axis=0))
+            rows.append(f"| {activity.value} | {int(sel.sum())} | {_pct(float((called[sel] == 1).mean()))} | {votes} |")
+    return head + "\n".join(rows) + "\n"
 
 
 FAITHFULNESS_TOLERANCE = 5.0  # percentage points: synthetic clips neither much harder nor much easier than real footage

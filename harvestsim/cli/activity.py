@@ -48,6 +48,10 @@ def register(sub) -> None:
                    help="P(picking) threshold: a number in (0, 1), cv (best out-of-fold balanced accuracy, 3 folds "
                         "by session; default, as shipped) or cv-pick-idle (out-of-fold picking and idle accuracies "
                         "equal)")
+    p.add_argument("--np-threshold", type=_np_threshold, default=0.3,
+                   help="NP only when P(picking) <= this; between it and --threshold a frame is undecided (FL "
+                        "missing, no BFL vote). Default 0.3, as shipped: chosen by dispatch latency on the held-out "
+                        "sessions (python -m benchmarks.undecided); none = no undecided band")
     p.add_argument("--max-iter", type=positive_int, default=200,
                    help="boosting rounds of the estimator (default 200, as shipped)")
     p.add_argument("--max-leaf-nodes", type=positive_int, default=16,
@@ -99,6 +103,16 @@ def _threshold(text: str) -> float | str:
         return text  # a rule name, checked by the training spec
 
 
+def _np_threshold(text: str) -> float | None:
+    """``none`` or a number in (0, 1) (the training spec checks it against the threshold rule's range)."""
+    if text.strip().lower() == "none":
+        return None
+    value = positive_float(text)
+    if value >= 1:
+        raise argparse.ArgumentTypeError(f"must be none or a number in (0, 1), got {text!r}")
+    return value
+
+
 def _sizes(text: str) -> tuple[tuple[int, int], ...]:
     try:
         return tuple((int(w), int(h)) for w, h in (part.lower().split("x") for part in text.split(",")))
@@ -146,8 +160,8 @@ def run_train(args: argparse.Namespace) -> int:
         sizes=_sizes(args.size), fps_values=_floats("--fps", args.fps), starts=_floats("--starts", args.starts),
         detector=args.detector, manual_sessions=args.manual_sessions, manual_test_sessions=args.manual_test_sessions,
         library_sessions=args.library_sessions, window=WindowConfig(fast_s=args.fast_s), weighting=args.weighting,
-        threshold=args.threshold, max_iter=args.max_iter, max_leaf_nodes=args.max_leaf_nodes), "sessions",
-        train_activity_model)
+        threshold=args.threshold, np_threshold=args.np_threshold, max_iter=args.max_iter,
+        max_leaf_nodes=args.max_leaf_nodes), "sessions", train_activity_model)
     print(f"fitted on {len(report.fit_sessions)} sessions, held out {len(report.test_sessions)} "
           f"({', '.join(report.test_sessions)})")
     if report.test_sessions:

@@ -158,7 +158,7 @@ def run_info(args: argparse.Namespace) -> int:
     print(f"clip libraries under {root}")
     print(
         f"{'library':<19}{'detector':<12}{'videos':>7}{'frames':>8}{'picker-frames':>15}{'P share':>9}"
-        f"{'detected':>10}{'FL acc':>8}"
+        f"{'detected':>10}{'decided':>9}{'FL acc':>8}"
     )
     for r in rows:
         name = r["library"] + (" (shipped)" if r.get("source") == "shipped" else "")
@@ -168,7 +168,7 @@ def run_info(args: argparse.Namespace) -> int:
         acc = "–" if math.isnan(r["fl_accuracy"]) else f"{r['fl_accuracy']:.3f}"
         print(
             f"{name:<19}{r['detector']:<12}{r['videos']:>7}{r['frames']:>8}{r['picker_frames']:>15}"
-            f"{r['p_share']:>9.3f}{r['detected']:>10.3f}{acc:>8}"
+            f"{r['p_share']:>9.3f}{r['detected']:>10.3f}{r['decided']:>9.3f}{acc:>8}"
         )
     for r in rows:  # FL confusion per ground-truth sub-activity and MOR-height band (px)
         if r["status"] == "ok" and "confusion" in r:
@@ -184,11 +184,14 @@ def per_video_table(library: str, videos: list[dict]) -> str:
     def pct(v: float) -> str:
         return "–" if math.isnan(v) else f"{100 * v:.1f}"
 
-    lines = [f"\n{library}: per video (% of labelled picker-frames with an FL label; FL accuracy %)",
-             f"{'video':<28}{'picker-frames':>14}{'detected':>10}{'picking':>9}{'idle':>7}{'walking':>9}{'balanced':>10}"]
+    lines = [f"\n{library}: per video (% of labelled picker-frames detected and with an FL label, i.e. decided; "
+             "FL accuracy % of the decided ones)",
+             f"{'video':<28}{'picker-frames':>14}{'detected':>10}{'decided':>9}{'picking':>9}{'idle':>7}{'walking':>9}"
+             f"{'balanced':>10}"]
     for v in videos:
         c = v["confusion"]
         acc = {k: c.per_activity[k].accuracy for k in ("picking", "idle", "walking")}
-        lines.append(f"{v['video']:<28}{v['picker_frames']:>14}{pct(v['detected']):>10}{pct(acc['picking']):>9}"
+        lines.append(f"{v['video']:<28}{v['picker_frames']:>14}{pct(v['detected']):>10}{pct(v['decided']):>9}"
+                     f"{pct(acc['picking']):>9}"
                      f"{pct(acc['idle']):>7}{pct(acc['walking']):>9}{pct(c.balanced_accuracy):>10}")
     return "\n".join(lines)

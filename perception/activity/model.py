@@ -128,9 +128,10 @@ class ActivityClassifier:
     def __init__(self, window: WindowConfig | None = None, seed: int = 0, threshold: float = 0.5,
                  max_iter: int = 80, learning_rate: float = 0.05, max_leaf_nodes: int = 8,
                  min_samples_leaf: int = 300, l2_regularization: float = 10.0, max_bins: int = 255,
-                 weighting: str = "pnp") -> None:
+                 weighting: str = "pnp", np_threshold: float | None = None) -> None:
         if not 0 < threshold < 1:
             raise ConfigError(f"activity classifier threshold must be in (0, 1), got {threshold}")
+        check_np_threshold(np_threshold, threshold)
         if max_iter < 1 or max_leaf_nodes < 2 or min_samples_leaf < 1 or learning_rate <= 0 or \
                 not 2 <= max_bins <= 255:
             raise ConfigError("activity classifier: max_iter >= 1, max_leaf_nodes >= 2, min_samples_leaf >= 1, "
@@ -138,6 +139,8 @@ class ActivityClassifier:
         check_weighting(weighting)
         self.window = window or WindowConfig()
         self.seed, self.threshold, self.weighting = int(seed), float(threshold), str(weighting)
+        # NP only when P(picking) <= np_threshold; above it and up to threshold the frame is undecided (None: never)
+        self.np_threshold = None if np_threshold is None else float(np_threshold)
         self.params = {"max_iter": int(max_iter), "learning_rate": float(learning_rate),
                        "max_leaf_nodes": int(max_leaf_nodes), "min_samples_leaf": int(min_samples_leaf),
                        "l2_regularization": float(l2_regularization), "max_bins": int(max_bins)}
@@ -198,10 +201,14 @@ class ActivityClassifier:
         return out
 
     def labels_from_proba(self, proba: np.ndarray) -> np.ndarray:
-        """FL (int8): P = 1 when P(picking) > threshold, NP = 0, ``MISSING_LABEL`` for NaN rows."""
+        """FL (int8): P = 1 when P(picking) > threshold, NP = 0 when it is <= ``np_threshold`` (default: the same
+        threshold), ``MISSING_LABEL`` for NaN rows and for the undecided ones in between: they do not vote in the
+        BFL, which keeps its decision (``harvestsim.bfl`` rules 2 and 4)."""
         p = np.asarray(proba, np.float64).reshape(-1, N_CLASSES)[:, PICKING_CODE]
         out = np.where(p > self.threshold, 1, 0).astype(np.int8)
         out[~np.isfinite(p)] = MISSING_LABEL
+        if self.np_threshold is not None:
+            out[(p > self.np_threshold) & (p <= self.threshold)] = MISSING_LABEL
         return out
 
     def predict(self, X: np.ndarray) -> np.ndarray:
@@ -221,7 +228,8 @@ class ActivityClassifier:
         """The JSON sidecar's content."""
         return {"kind": "harvestsim-activity-classifier", "version": MODEL_VERSION,
                 "estimator": "sklearn.HistGradientBoostingClassifier", "params": self.params, "seed": self.seed,
-                "threshold": self.threshold, "p_rule": "P when P(picking) > threshold", "weighting": self.weighting,
+                "threshold": self.threshold, "np_threshold": self.np_threshold, "p_rule": P_RULE,
+                "weighting": self.weighting,
                 "window": self.window.to_dict(), "subactivities": list(SUBACTIVITIES),
                 "classes": [int(c) for c in self.classes_], "feature_names": list(self.feature_names),
                 "metadata": _json_safe(self.metadata)}
@@ -248,7 +256,8 @@ class ActivityClassifier:
             meta = json.loads(side.read_text())
             window = WindowConfig(**meta["window"])
             model = cls(window=window, seed=meta["seed"], threshold=meta["threshold"],
-                        weighting=meta.get("weighting", "pnp"), **meta["params"])
+                        weighting=meta.get("weighting", "pnp"), np_threshold=meta.get("np_threshold"),
+                        **meta["params"])
             names = tuple(meta["feature_names"])
         except (OSError, ValueError, KeyError, TypeError, ConfigError) as exc:
             raise UserInputError(f"{side}: unreadable activity model sidecar ({exc})") from None
@@ -263,6 +272,17 @@ class ActivityClassifier:
         model.classes_ = np.asarray(meta["classes"], np.int64)
         model.metadata = dict(meta.get("metadata") or {})
         return model
+
+
+P_RULE = ("P when P(picking) > threshold; NP when P(picking) <= np_threshold (null: the same threshold); "
+          "undecided (FL missing, no BFL vote) in between")
+
+
+def check_np_threshold(np_threshold: float | None, threshold: float) -> None:
+    """``np_threshold`` must be None or in (0, threshold]: a ConfigError naming both otherwise."""
+    if np_threshold is not None and not (isinstance(np_threshold, int | float) and 0 < np_threshold <= threshold):
+        raise ConfigError(f"activity classifier np_threshold must be None or in (0, threshold = {threshold}], "
+                          f"got {np_threshold!r}")
 
 
 def sidecar_path(path: str | Path) -> Path:

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from harvestsim.activity import ACTIVITY_CODES, Activity
-from harvestsim.errors import ConfigError, DatasetError
+from harvestsim.errors import ConfigError, DatasetError, UserInputError
 from harvestsim.parallel import run_jobs
 from harvestsim.video.fingerprint import renderer_fingerprint
 
@@ -95,6 +95,8 @@ class TrainingSpec:
     threshold: float | str = "cv"  # P(picking) threshold, or the rule choosing it (THRESHOLD_RULES); shipped: cv
     max_iter: int = 200  # boosting rounds of the estimator (ActivityClassifier); shipped: 200
     max_leaf_nodes: int = 16  # leaves per tree; shipped: 16
+    # NP only when P(picking) <= it, undecided between it and the threshold (None: no undecided band); shipped: 0.3
+    np_threshold: float | None = None
 
     def __post_init__(self) -> None:
         check_weighting(self.weighting, "activity training")
@@ -102,6 +104,8 @@ class TrainingSpec:
                 (not isinstance(self.threshold, str) and not 0 < self.threshold < 1):
             raise ConfigError(f"activity training threshold {self.threshold!r}: a number in (0, 1) or one of "
                               f"{', '.join(THRESHOLD_RULES)}")
+        if self.np_threshold is not None and not 0 < self.np_threshold < 1:
+            raise ConfigError(f"activity training np_threshold {self.np_threshold!r}: none or a number in (0, 1)")
         if self.max_iter < 1 or self.max_leaf_nodes < 2:
             raise ConfigError(f"activity training needs max_iter >= 1 and max_leaf_nodes >= 2 "
                               f"(got {self.max_iter}, {self.max_leaf_nodes})")
@@ -160,8 +164,29 @@ class TrainingSpec:
     def fit_params(self) -> dict:
         """What ``fit_on`` takes from the recipe besides the rows and ``window``: weighting, threshold, estimator
         size."""
-        return {"weighting": self.weighting, "threshold": self.threshold, "max_iter": self.max_iter,
-                "max_leaf_nodes": self.max_leaf_nodes}
+        return {"weighting": self.weighting, "threshold": self.threshold, "np_threshold": self.np_threshold,
+                "max_iter": self.max_iter, "max_leaf_nodes": self.max_leaf_nodes}
+
+    @classmethod
+    def from_record(cls, record: dict) -> TrainingSpec:
+        """The spec a model's ``training_data`` record (``describe``) was made from, e.g. to rebuild the shipped
+        model's held-out sessions; a :class:`UserInputError` when the record does not give back its own sessions."""
+        try:
+            spec = cls(sessions=record["sessions"], test_sessions=record["test_sessions"], minutes=record["minutes"],
+                       seed=record["seed"], looks=tuple(record["looks"]),
+                       sizes=tuple(tuple(int(v) for v in s.split("x")) for s in record["sizes"]),
+                       fps_values=tuple(record["fps"]), starts=tuple(record["starts_m"]), detector=record["detector"],
+                       window=WindowConfig(**record["window"]), manual_sessions=record["manual_sessions"],
+                       manual_test_sessions=record["manual_test_sessions"],
+                       library_sessions=record["library_sessions"], weighting=record["weighting"],
+                       threshold=record["threshold"], np_threshold=record.get("np_threshold"),
+                       max_iter=record["max_iter"], max_leaf_nodes=record["max_leaf_nodes"])
+        except (KeyError, TypeError, ValueError, ConfigError) as exc:
+            raise UserInputError(f"activity model training record is incomplete or invalid ({exc})") from None
+        described = spec.describe()
+        if any(described[k] != record.get(k, described[k]) for k in ("fit", "held_out")):
+            raise UserInputError("activity model training record names other sessions than its recipe gives today")
+        return spec
 
     def describe(self) -> dict:
         fit, test = self.split()
@@ -171,6 +196,7 @@ class TrainingSpec:
                 "window": self.window.to_dict(), "scenario": "paper-condensed (perception.default_library)",
                 "manual_sessions": self.manual_sessions, "manual_test_sessions": self.manual_test_sessions,
                 "library_sessions": self.library_sessions, "weighting": self.weighting, "threshold": self.threshold,
+                "np_threshold": self.np_threshold,
                 "max_iter": self.max_iter, "max_leaf_nodes": self.max_leaf_nodes,
                 "fit": [s.name for s in fit],
                 "held_out": [s.name for s in test]}
@@ -337,13 +363,15 @@ def choose_threshold(sessions: Sequence[SessionRows], seed: int = 0, window: Win
 
 
 def fit_on(sessions: Sequence[SessionRows], seed: int = 0, window: WindowConfig | None = None,
-           metadata: dict | None = None, threshold: float | str = 0.5, **params) -> ActivityClassifier:
+           metadata: dict | None = None, threshold: float | str = 0.5, np_threshold: float | None = None,
+           **params) -> ActivityClassifier:
     """Fit on every session's rows. ``threshold``: P when P(picking) > it; 0.5 by default, where the sample
     weights (``weighting``) put the decision. ``"cv"`` / ``"cv-pick-idle"`` pick it by session-grouped
     cross-validation instead (``choose_threshold``); measured on the shipped recipe with ``pnp`` weighting, ``cv``
     chose 0.8, which was worse on held-out sessions (balanced accuracy 0.868 against 0.904 at 0.5): models fitted
     on two thirds of the sessions are less sure of picking than the final one. ``params``:
-    settings of ``ActivityClassifier`` (e.g. ``min_samples_leaf``, ``weighting``)."""
+    settings of ``ActivityClassifier`` (e.g. ``min_samples_leaf``, ``weighting``). ``np_threshold``: NP only at or
+    below it (undecided up to the threshold; clipped to the threshold when the rule chose a lower one)."""
     info = dict(metadata or {})
     if isinstance(threshold, str):
         rule = threshold
@@ -352,7 +380,8 @@ def fit_on(sessions: Sequence[SessionRows], seed: int = 0, window: WindowConfig 
             f"0.5: {rule} needs two or more fit sessions (and, for cv-pick-idle, picking and idle frames)"
         info["threshold_cv_balanced_accuracy"] = cv_score
     x, y = stack_rows(sessions)
-    model = ActivityClassifier(window=window, seed=seed, threshold=float(threshold), **params)
+    np_at = None if np_threshold is None else min(float(np_threshold), float(threshold))
+    model = ActivityClassifier(window=window, seed=seed, threshold=float(threshold), np_threshold=np_at, **params)
     return model.fit(x, y, metadata=info)
 
 

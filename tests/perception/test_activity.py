@@ -392,3 +392,61 @@ def test_cli_train_clips_refuses_bad_values_in_one_line(tmp_path: Path, capsys) 
                "--data", str(tmp_path / "d")])
     err = capsys.readouterr().err.strip()
     assert rc == 2 and "threshold 'best'" in err and len(err.splitlines()) == 1
+    for value in ("2", "x"):
+        rc = main(["activity", "train", "--out", str(tmp_path / "m.joblib"), "--np-threshold", value,
+                   "--data", str(tmp_path / "d")])
+        err = capsys.readouterr().err.strip()
+        assert rc == 2 and "--np-threshold" in err and len(err.splitlines()) == 1
+
+
+def test_an_undecided_band_leaves_unsure_frames_missing_and_is_saved_with_the_model(tmp_path: Path) -> None:
+    from harvestsim.bfl import bfl_labels
+    from harvestsim.errors import ConfigError
+
+    x, y = _toy_data()
+    kw = {"seed": 0, "max_iter": 20, "max_bins": 15, "min_samples_leaf": 20, "learning_rate": 0.2}
+    plain = ActivityClassifier(threshold=0.6, **kw).fit(x, y)
+    banded = ActivityClassifier(threshold=0.6, np_threshold=0.3, **kw).fit(x, y)
+    p = banded.predict_proba(x)[:, PICKING_CODE]
+    fl, fl_plain = banded.predict(x), plain.predict(x)
+    unsure = (p > 0.3) & (p <= 0.6)
+    assert unsure.any() and (~unsure).any()
+    assert (fl[unsure] == -1).all() and (fl[~unsure] == fl_plain[~unsure]).all()  # only the band changes
+    # the BFL keeps its decision through undecided frames: P stays P, where the plain labels would turn NP
+    stream = np.array([[1, 1, 1, -1, -1, -1, 0]], np.int8)
+    assert bfl_labels(stream)[0, 5] == 1 and bfl_labels(stream)[0, 6] == 1
+    back = ActivityClassifier.load(banded.save(tmp_path / "b.joblib"))
+    assert back.np_threshold == 0.3
+    np.testing.assert_array_equal(back.predict(x), fl)
+    assert ActivityClassifier.load(plain.save(tmp_path / "p.joblib")).np_threshold is None
+    for bad in (0.7, 0.0, "0.3"):  # above the threshold, not positive, not a number
+        with pytest.raises(ConfigError, match="np_threshold"):
+            ActivityClassifier(threshold=0.6, np_threshold=bad)
+
+
+def test_fit_on_clips_the_band_to_the_chosen_threshold_and_the_spec_records_it() -> None:
+    from harvestsim.errors import ConfigError
+    from perception.activity.training import TrainingSpec, fit_on
+
+    kw = {"max_bins": 15, "min_samples_leaf": 20, "max_iter": 10}
+    low = fit_on(_toy_sessions(2), 0, WindowConfig(), threshold=0.2, np_threshold=0.3, **kw)
+    assert low.threshold == 0.2 and low.np_threshold == 0.2  # a band above the threshold: none at all
+    spec = TrainingSpec(np_threshold=0.25, sessions=2, test_sessions=1)
+    assert spec.fit_params()["np_threshold"] == 0.25 and spec.describe()["np_threshold"] == 0.25
+    again = TrainingSpec.from_record(spec.describe())
+    assert again == spec
+    with pytest.raises(ConfigError, match="np_threshold"):
+        TrainingSpec(np_threshold=1.5)
+    with pytest.raises(UserInputError, match="other sessions"):
+        TrainingSpec.from_record({**spec.describe(), "held_out": ["someone-else"]})
+    with pytest.raises(UserInputError, match="incomplete"):
+        TrainingSpec.from_record({"sessions": 2})
+
+
+def test_the_shipped_model_has_its_undecided_band_and_says_how_it_was_chosen() -> None:
+    from perception.activity.default import load_activity_model
+
+    model = load_activity_model()
+    assert model.np_threshold is not None and 0 < model.np_threshold < model.threshold
+    assert model.metadata["training_data"]["np_threshold"] == model.np_threshold
+    assert "benchmarks.undecided" in model.metadata["np_threshold_rule"]

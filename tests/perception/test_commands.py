@@ -75,6 +75,35 @@ def test_reproduce_paper_report_on_tiny_dataset(tmp_path: Path, make_toy_video) 
     assert "fitted on paper-preset clips of other seeds" in text and "given with `--data`" in text
 
 
+def test_vote_table_agrees_with_the_rule_it_explains(tmp_path: Path, make_toy_video) -> None:
+    from perception.evaluation import calibrate, perceive_directory
+    from perception.mcm import ThresholdClassifier
+    from perception.report import table_votes
+
+    for kind in ("calib", "test"):
+        for i in range(2):
+            make_toy_video(tmp_path / kind / f"v{i}", n_frames=14, seed=3 * i + len(kind))
+    cfg = PipelineConfig(detector="oracle")
+    calib = perceive_directory(tmp_path / "calib", cfg, progress=False)
+    test = perceive_directory(tmp_path / "test", cfg, progress=False)
+    rule = ThresholdClassifier(calibrate(calib, cfg.attribute_form), "proposed")
+    table = table_votes(rule, test)
+    # the "called P" column is the rule's own output: on picking frames it is the TPR, elsewhere 1 - TNR
+    fl = [r.with_labels(np.where(r.detected, rule.predict(r.attributes.reshape(-1, 4)).reshape(r.detected.shape),
+                                 -1)) for r in test]
+    codes = np.concatenate([r.gt_activity[r.detected] for r in fl])
+    labels = np.concatenate([r.fl[r.detected] for r in fl])
+    rows = {line.split("|")[1].strip(): line.split("|")[2:-1] for line in table.splitlines()[2:]}
+    for name, code in (("picking", 0), ("walking", 5)):
+        sel = (codes == code) & (labels >= 0)
+        if sel.any():
+            assert int(rows[name][0]) == int(sel.sum())
+            assert float(rows[name][1]) == pytest.approx(100 * np.mean(labels[sel] == 1), abs=0.01)
+            votes = [float(v) for v in rows[name][2:]]
+            assert len(votes) == 4 and all(0 <= v <= 100 for v in votes)
+    assert "picking" in rows
+
+
 def test_clip_model_note_flags_a_set_it_was_fitted_on() -> None:
     from perception.activity.default import load_activity_model, make_classifier
     from perception.paper import clip_model_note

@@ -92,8 +92,10 @@ def test_info_and_cache_location(tiny_library, monkeypatch: pytest.MonkeyPatch, 
     per_video = rows[name]["per_video"]  # one row per video; pooled over them, the library's own numbers
     assert len(per_video) == 2 and len({v["video"] for v in per_video}) == 2
     assert sum(v["picker_frames"] for v in per_video) == rows[name]["picker_frames"]
-    pooled = sum(v["detected"] * v["picker_frames"] for v in per_video) / rows[name]["picker_frames"]
-    assert pooled == pytest.approx(rows[name]["detected"])
+    for key in ("detected", "decided"):
+        pooled = sum(v[key] * v["picker_frames"] for v in per_video) / rows[name]["picker_frames"]
+        assert pooled == pytest.approx(rows[name][key])
+    assert 0 < rows[name]["decided"] <= rows[name]["detected"] <= 1  # a decided frame is a detected one
     monkeypatch.setenv("HARVESTSIM_CACHE_DIR", str(tmp_path / "x"))
     assert cache_root() == tmp_path / "x"
     monkeypatch.delenv("HARVESTSIM_CACHE_DIR")
