@@ -73,5 +73,11 @@ def test_public_api_on_rendered_clip(tmp_path, detector: str) -> None:
     assert s.fl.shape == s.bfl.shape == s.detected.shape == (12, 2) and s.attributes.shape == (12, 2, 4)
     assert s.fl.dtype == np.int8 and (s.fl[~s.detected] == MISSING_LABEL).all()
     assert s.gt_class[:, 1].tolist() == [0] * 6 + [1] * 6
-    if detector == "oracle":
-        assert s.detected.all() and (s.fl[1:] >= 0).all()
+    if detector == "oracle":  # every frame after the first is decided, or undecided inside the model's band
+        from perception.activity.default import load_activity_model
+
+        model = load_activity_model()
+        p_picking = s.activity_proba[1:, :, 0]
+        undecided = s.fl[1:] < 0
+        assert s.detected.all() and np.isfinite(p_picking).all()
+        assert ((p_picking[undecided] > model.np_threshold) & (p_picking[undecided] <= model.threshold)).all()
