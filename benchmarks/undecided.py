@@ -51,9 +51,12 @@ def _candidates(text: str) -> tuple[float | None, ...]:
     for part in text.split(","):
         part = part.strip().lower()
         try:
-            out.append(None if part == "none" else float(part))
+            value = None if part == "none" else float(part)
         except ValueError:
             raise argparse.ArgumentTypeError(f"expected none or numbers in (0, 1), got {part!r}") from None
+        if value is not None and not 0 < value < 1:
+            raise argparse.ArgumentTypeError(f"np_threshold candidates must lie in (0, 1), got {part!r}")
+        out.append(value)
     if None not in out:
         out.insert(0, None)  # the reference every candidate is paired against
     return tuple(out)
@@ -103,6 +106,7 @@ def _name(t: float | None) -> str:
 
 def select(model: ActivityClassifier, candidates, episodes: int, seed: int, jobs: int, execution: Execution,
            progress: bool) -> tuple[list[dict], float | None]:
+    """BFL latency per candidate band on replay of the model's held-out sessions (rows, the chosen band)."""
     spec = TrainingSpec.from_record(model.metadata.get("training_data") or {})
     _, held_out = spec.split()
     rows = build_sessions(held_out, cache_root() / "activity" / "sessions", spec.detector, model.window, jobs,
@@ -135,6 +139,7 @@ def one_se_choice(latencies: dict[float | None, np.ndarray], alpha: float = 0.05
 
 def test(model: ActivityClassifier, chosen: float | None, episodes: int, execution: Execution,
          progress: bool) -> list[dict]:
+    """Each test agent on the default library without a band and with the chosen one, beside no robots."""
     library = load_library_streams("default")
     bands = [None] if chosen is None else [None, chosen]
     bar = tqdm(total=1 + len(TEST_AGENTS) * len(bands), desc="test (default library)", unit="condition",
