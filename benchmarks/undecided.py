@@ -35,10 +35,11 @@ from scipy import stats
 from tqdm import tqdm
 
 from agents.evaluation import EvaluationSpec, evaluate, mean_ci
+from harvestsim.activity import class_of_codes
 from harvestsim.atomic import atomic_write_json, atomic_write_text, check_writable_dir
 from harvestsim.parallel import Execution, default_jobs
 from perception.activity.default import load_activity_model
-from perception.activity.model import ActivityClassifier
+from perception.activity.model import N_CLASSES, ActivityClassifier, band_within
 from perception.activity.training import SessionRows, TrainingSpec, build_sessions
 from perception.library import cache_root, load_library_streams
 from perception.streams import ReplayStreams
@@ -65,7 +66,7 @@ def _candidates(text: str) -> tuple[float | None, ...]:
 def with_band(model: ActivityClassifier, np_threshold: float | None) -> ActivityClassifier:
     """A shallow copy of ``model`` with another undecided band (the trees are shared)."""
     out = copy.copy(model)
-    out.np_threshold = None if np_threshold is None else min(float(np_threshold), model.threshold)
+    out.np_threshold = band_within(np_threshold, model.threshold)
     return out
 
 
@@ -80,12 +81,12 @@ def session_streams(sessions: list[SessionRows], model: ActivityClassifier) -> R
     """Perceived sessions as replay streams (every picker one stream), their distribution from ``model``."""
     parts = []
     for s in sessions:
-        proba = np.full((*s.detected.shape, 6), np.nan, np.float32)
+        proba = np.full((*s.detected.shape, N_CLASSES), np.nan, np.float32)
         proba[s.detected] = model.predict_proba(s.windows[s.detected])
         for j in range(s.detected.shape[1]):
             g = s.gt_activity[:, j]
-            gt_class = np.where(g < 0, -1, (g == 0)).astype(np.int8)
-            parts.append((gt_class, model.labels_from_proba(proba[:, j]), g, s.mor_height[:, j], proba[:, j]))
+            parts.append((class_of_codes(g), model.labels_from_proba(proba[:, j]), g, s.mor_height[:, j],
+                          proba[:, j]))
     return ReplayStreams.from_streams(parts)
 
 
@@ -104,13 +105,13 @@ def _name(t: float | None) -> str:
     return "none" if t is None else f"{t:g}"
 
 
-def select(model: ActivityClassifier, candidates, episodes: int, seed: int, jobs: int, execution: Execution,
+def select(model: ActivityClassifier, candidates, episodes: int, seed: int, execution: Execution,
            progress: bool) -> tuple[list[dict], float | None]:
     """BFL latency per candidate band on replay of the model's held-out sessions (rows, the chosen band)."""
     spec = TrainingSpec.from_record(model.metadata.get("training_data") or {})
     _, held_out = spec.split()
-    rows = build_sessions(held_out, cache_root() / "activity" / "sessions", spec.detector, model.window, jobs,
-                          progress)
+    rows = build_sessions(held_out, cache_root() / "activity" / "sessions", spec.detector, model.window,
+                          execution.jobs, progress)
     base = session_streams(rows, model)
     bar = tqdm(total=len(candidates), desc="select (held-out sessions)", unit="band", disable=not progress)
     lat, table = {}, []
@@ -183,8 +184,7 @@ def main() -> None:
     execution = Execution("process", args.jobs)
     model = load_activity_model()
     progress = not args.no_progress
-    chosen_rows, chosen = select(model, args.candidates, args.episodes, args.select_seed, args.jobs, execution,
-                                 progress)
+    chosen_rows, chosen = select(model, args.candidates, args.episodes, args.select_seed, execution, progress)
     rows = chosen_rows + test(model, chosen, args.episodes, execution, progress)
     keys = ("stage", "np_threshold", "agent", "mean", "ci95", "paired_s", "paired_ci95", "wilcoxon_p",
             "vs_no_robots_s", "vs_no_robots_ci95", "vs_no_robots_p")

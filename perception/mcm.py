@@ -50,7 +50,11 @@ class ThresholdClassifier:
 
     def predict(self, attributes: np.ndarray) -> np.ndarray:
         """FL labels (n,) int8: 1 = P, 0 = NP, MISSING_LABEL where a used attribute is NaN."""
-        m = self.margins(attributes)
+        return self.labels_from_margins(self.margins(attributes))
+
+    @staticmethod
+    def labels_from_margins(m: np.ndarray) -> np.ndarray:
+        """The combination rule (module docstring) on per-attribute margins (n, len(set))."""
         votes = (m > 0).sum(axis=1)
         half = m.shape[1] / 2
         fl = np.where(votes > half, 1, np.where(votes < half, 0, (m.sum(axis=1) > 0).astype(int)))

@@ -88,7 +88,7 @@ def table_votes(classifier: ThresholdClassifier, results: list[VideoPerception])
     attributes = np.concatenate([r.attributes[r.detected] for r in labelled])
     margins = classifier.margins(attributes)
     scored = np.all(np.isfinite(margins), axis=1) & (codes >= 0)
-    called = classifier.predict(attributes)
+    called = classifier.labels_from_margins(margins)
     rows = []
     for code, activity in enumerate(ACTIVITY_BY_CODE):
         sel = scored & (codes == code)

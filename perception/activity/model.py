@@ -278,6 +278,11 @@ P_RULE = ("P when P(picking) > threshold; NP when P(picking) <= np_threshold (nu
           "undecided (FL missing, no BFL vote) in between")
 
 
+def band_within(np_threshold: float | None, threshold: float) -> float | None:
+    """``np_threshold`` clipped to ``threshold`` (a band above the P threshold is no band at all); None stays."""
+    return None if np_threshold is None else min(float(np_threshold), float(threshold))
+
+
 def check_np_threshold(np_threshold: float | None, threshold: float) -> None:
     """``np_threshold`` must be None or in (0, threshold]: a ConfigError naming both otherwise."""
     if np_threshold is not None and not (isinstance(np_threshold, int | float) and 0 < np_threshold <= threshold):

@@ -21,7 +21,7 @@ from harvestsim.errors import ConfigError, DatasetError, UserInputError
 from harvestsim.parallel import run_jobs
 from harvestsim.video.fingerprint import renderer_fingerprint
 
-from .model import SUBACTIVITIES, ActivityClassifier
+from .model import SUBACTIVITIES, ActivityClassifier, band_within
 from .scores import FlConfusion, fl_confusion
 from .weighting import check_weighting
 from .windows import WindowConfig
@@ -380,8 +380,8 @@ def fit_on(sessions: Sequence[SessionRows], seed: int = 0, window: WindowConfig 
             f"0.5: {rule} needs two or more fit sessions (and, for cv-pick-idle, picking and idle frames)"
         info["threshold_cv_balanced_accuracy"] = cv_score
     x, y = stack_rows(sessions)
-    np_at = None if np_threshold is None else min(float(np_threshold), float(threshold))
-    model = ActivityClassifier(window=window, seed=seed, threshold=float(threshold), np_threshold=np_at, **params)
+    model = ActivityClassifier(window=window, seed=seed, threshold=float(threshold),
+                               np_threshold=band_within(np_threshold, threshold), **params)
     return model.fit(x, y, metadata=info)
 
 
