@@ -26,8 +26,11 @@ from .evaluation import (
     EvaluationSpec,
     format_table,
     json_safe,
+    paired_difference,
+    text_table,
     write_results,
 )
+from .rules import NoRobots
 from .tasks import library_streams, play_episode
 
 DEFAULT_AGENTS = (
@@ -69,7 +72,7 @@ class BenchmarkSpec:
     scenario: str | ScenarioConfig = "polytunnel"  # a preset name or a config (CLI overrides, scenario file)
     agents: tuple[str, ...] = DEFAULT_AGENTS
     sources: tuple[str, ...] = tuple(BENCHMARK_SOURCES)
-    seeds: int = 3
+    seeds: int = 10  # per condition: about 2 min on 2 cores; the paired table says what that resolves
     seed: int = 0
     episode_s: float = 3600.0
     decision_interval_s: float = 5.0
@@ -205,12 +208,60 @@ def to_results(
     return out
 
 
+MANUAL_AGENT = NoRobots.name  # the reference every agent is paired against
+
+
+def paired_rows(rows: Sequence[tuple[Condition, list[dict[str, Any]]]]) -> list[dict[str, Any]]:
+    """Every agent against ``no-robots`` under the same source on the same seeds (paired by seed), with its latency
+    over its own latency on ``oracle`` observations: the two ratios issue 12's dispatch targets read."""
+    lat = {(c.agent, c.label): np.array([e["metrics"]["latency_mean_s"] for e in eps], float)
+           for c, eps in rows if not c.ladder}
+    out = []
+    for (agent, label), a in lat.items():
+        manual = lat.get((MANUAL_AGENT, label))
+        if agent == MANUAL_AGENT or manual is None:
+            continue
+        oracle = lat.get((agent, "oracle"))
+        ratio = float(np.nanmean(a) / np.nanmean(oracle)) if oracle is not None and label != "oracle" else math.nan
+        d = paired_difference(a, manual)
+        out.append({"agent": agent, "obs": label, "latency_s": float(np.nanmean(a)), "vs_no_robots_s": d["mean"],
+                    "vs_no_robots_ci95": d["ci95"], "wilcoxon_p": d["wilcoxon_p"], "faster": d["lower"],
+                    "seeds": d["n"], "over_oracle_obs": ratio})
+    return out
+
+
+def format_paired(paired: Sequence[dict[str, Any]]) -> str:
+    """The paired comparison as a readable table (``–`` where a value does not apply)."""
+    header = ["agent", "obs", "latency s", "vs no robots s", "Wilcoxon p", "faster", "/ oracle obs"]
+    body = []
+    for r in paired:
+        ci = "" if math.isnan(r["vs_no_robots_ci95"]) else f" ± {r['vs_no_robots_ci95']:.1f}"
+        body.append([r["agent"], r["obs"], f"{r['latency_s']:.1f}", f"{r['vs_no_robots_s']:+.1f}{ci}",
+                     f"{r['wilcoxon_p']:.2g}", f"{r['faster']}/{r['seeds']}",
+                     "–" if math.isnan(r["over_oracle_obs"]) else f"{r['over_oracle_obs']:.2f}"])
+    return text_table(header, body)
+
+
+def write_paired(paired: Sequence[dict[str, Any]], path: Path) -> Path:
+    import csv
+    import io
+
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=list(paired[0]) if paired else ["agent"])
+    writer.writeheader()
+    writer.writerows(paired)
+    atomic_write_text(path, buf.getvalue())
+    return path
+
+
 def write_outputs(spec: BenchmarkSpec, rows, rates: dict[str, float] | None, out_dir: Path) -> dict[str, Path]:
     """Results CSV + JSON, the Markdown report and the plots; returns their paths."""
     from .benchmark_plots import plot_latency_cdf, plot_latency_vs_accuracy
 
     main = to_results(spec, rows)
     csv_path, json_path = write_results(main + to_results(spec, rows, ladder=True), out_dir)
+    paired = paired_rows(rows)
+    paired_path = write_paired(paired, out_dir / "paired.csv")
     cdf = plot_latency_cdf(rows, out_dir / "latency_cdf.png")
     acc = plot_latency_vs_accuracy(rows, rates, out_dir / "latency_vs_accuracy.png")
     report = out_dir / "report.md"
@@ -234,15 +285,29 @@ def write_outputs(spec: BenchmarkSpec, rows, rates: dict[str, float] | None, out
         format_table(main),
         "```",
         "",
+    ]
+    if paired:
+        lines += [
+            f"Against `{MANUAL_AGENT}` (pickers carry their own trays) on the same source and seeds, paired by seed: "
+            "mean difference ± 95 % CI, Wilcoxon signed-rank p, seeds in which the agent was faster, and its latency "
+            "over its own latency on oracle observations. Effects of a few seconds need hundreds of seeds (`--seeds`).",
+            "",
+            "```",
+            format_paired(paired),
+            "```",
+            "",
+        ]
+    lines += [
         "![latency CDF](latency_cdf.png)",
         "",
         "![latency vs perception accuracy](latency_vs_accuracy.png)",
         "",
-        f"Per-episode results: `{csv_path.name}`; summary: `{json_path.name}`.",
+        f"Per-episode results: `{csv_path.name}`; summary: `{json_path.name}`; paired: `{paired_path.name}`.",
         "",
     ]
     atomic_write_text(report, "\n".join(lines))
-    return {"csv": csv_path, "json": json_path, "report": report, "cdf": cdf, "accuracy": acc}
+    return {"csv": csv_path, "json": json_path, "paired": paired_path, "report": report, "cdf": cdf,
+            "accuracy": acc}
 
 
 def balanced_accuracy(kwargs: dict[str, float]) -> float:

@@ -61,6 +61,16 @@ def mean_ci(values: np.ndarray, confidence: float = 0.95) -> dict[str, float]:
     return {"mean": mean, "ci95": half, "n": n}
 
 
+def paired_difference(a: np.ndarray, b: np.ndarray, confidence: float = 0.95) -> dict[str, float]:
+    """``a - b`` paired by seed (pairs with a NaN dropped): mean and CI half-width, the Wilcoxon signed-rank p (1.0
+    when no pair differs) and in how many pairs ``a`` is lower."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    keep = ~(np.isnan(a) | np.isnan(b))
+    a, b = a[keep], b[keep]
+    p = float(stats.wilcoxon(a, b).pvalue) if np.any(a != b) else 1.0
+    return {**mean_ci(a - b, confidence), "wilcoxon_p": p, "lower": int((a < b).sum())}
+
+
 def make_env(spec: EvaluationSpec, **env_kwargs: Any) -> TrayDispatchEnv:
     """The env an agent is scored in (with the agent's own scenario overrides, e.g. NoRobots)."""
     scenario = resolve_scenario(spec.scenario)
@@ -186,6 +196,11 @@ def format_table(results: Sequence[EvaluationResult]) -> str:
             else:
                 cells.append(f"{fmt.format(s['mean'])} ± {fmt.format(s['ci95'])}")
         body.append(cells)
+    return text_table(header, body)
+
+
+def text_table(header: Sequence[str], body: Sequence[Sequence[str]]) -> str:
+    """Left-aligned columns as wide as their longest cell, the header underlined with dashes."""
     widths = [max(len(row[i]) for row in [header, *body]) for i in range(len(header))]
     lines = ["  ".join(h.ljust(w) for h, w in zip(header, widths, strict=True))]
     lines.append("  ".join("-" * w for w in widths))

@@ -24,7 +24,7 @@ from harvestsim.parallel import SERIAL, Execution, run_jobs
 from harvestsim.world import ScenarioConfig, resolve_scenario, scenario_label, scenario_to_dict
 
 from .benchmark import end_journal_line, load_journal
-from .evaluation import EvaluationSpec, json_safe, mean_ci
+from .evaluation import EvaluationSpec, json_safe, mean_ci, text_table
 from .tasks import library_streams, play_episode
 
 MANUAL = "no-robots"
@@ -200,10 +200,7 @@ def format_robot_table(result: RobotSweepResult) -> str:
                 "–" if r["agent"] == MANUAL else _cell(r["robot_utilisation"], "{:.0f}", 100),
             ]
         )
-    widths = [max(len(row[i]) for row in [header, *body]) for i in range(len(header))]
-    lines = ["  ".join(h.ljust(w) for h, w in zip(header, widths, strict=True)), "  ".join("-" * w for w in widths)]
-    lines += ["  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)) for row in body]
-    return "\n".join(lines)
+    return text_table(header, body)
 
 
 def write_robot_sweep(result: RobotSweepResult, out_dir: Path) -> dict[str, Path]:

@@ -19,10 +19,9 @@ import math
 from pathlib import Path
 
 import numpy as np
-from scipy import stats
 from tqdm import tqdm
 
-from agents.evaluation import EvaluationSpec, evaluate, mean_ci
+from agents.evaluation import EvaluationSpec, evaluate, mean_ci, paired_difference
 from harvestsim.atomic import atomic_save_figure, atomic_write_json, atomic_write_text, check_writable_dir
 from harvestsim.parallel import Execution, default_jobs
 
@@ -54,12 +53,11 @@ def study(agents: tuple[str, ...], spacings: tuple[float, ...], episodes: int, l
             eps = _episodes(agent, "replay", {"library": library, "camera_spacing_m": spacing}, episodes, execution)
             bar.update()
             lat = _latency(eps)
-            diff = mean_ci(lat - manual)
+            diff = paired_difference(lat, manual)
             rows.append({
                 "agent": agent, "obs": "replay", "spacing_m": spacing, **mean_ci(lat),
-                "vs_no_robots_s": diff["mean"], "vs_no_robots_ci95": diff["ci95"],
-                "wilcoxon_p": float(stats.wilcoxon(lat, manual).pvalue),
-                "faster_than_manual": int((lat < manual).sum()),
+                "vs_no_robots_s": diff["mean"], "vs_no_robots_ci95": diff["ci95"], "wilcoxon_p": diff["wilcoxon_p"],
+                "faster_than_manual": diff["lower"],
                 "replay_over_oracle": float(lat.mean() / oracle.mean()),
                 "band_fallbacks": float(np.mean([e["replay_band_fallbacks"] for e in eps])),
             })

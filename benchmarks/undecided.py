@@ -31,10 +31,9 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-from scipy import stats
 from tqdm import tqdm
 
-from agents.evaluation import EvaluationSpec, evaluate, mean_ci
+from agents.evaluation import EvaluationSpec, evaluate, mean_ci, paired_difference
 from harvestsim.activity import class_of_codes
 from harvestsim.atomic import atomic_write_json, atomic_write_text, check_writable_dir
 from harvestsim.parallel import Execution, default_jobs
@@ -96,9 +95,8 @@ def _latency(agent: str, obs: str, kwargs: dict, episodes: int, seed: int, execu
 
 
 def _paired(a: np.ndarray, b: np.ndarray) -> dict[str, float]:
-    d = mean_ci(a - b)
-    p = float(stats.wilcoxon(a, b).pvalue) if np.any(a != b) else 1.0
-    return {"paired_s": d["mean"], "paired_ci95": d["ci95"], "wilcoxon_p": p}
+    d = paired_difference(a, b)
+    return {"paired_s": d["mean"], "paired_ci95": d["ci95"], "wilcoxon_p": d["wilcoxon_p"]}
 
 
 def _name(t: float | None) -> str:
@@ -133,7 +131,7 @@ def one_se_choice(latencies: dict[float | None, np.ndarray], alpha: float = 0.05
     order = sorted(latencies, key=lambda t: 2.0 if t is None else t, reverse=True)  # narrowest band first
     for t in order:
         a, b = latencies[t], latencies[best]
-        if t == best or not np.any(a != b) or stats.wilcoxon(a, b).pvalue >= alpha:
+        if t == best or paired_difference(a, b)["wilcoxon_p"] >= alpha:
             return t
     return best
 

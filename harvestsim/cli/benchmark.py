@@ -7,6 +7,7 @@ from pathlib import Path
 
 from harvestsim.atomic import check_writable_dir
 from harvestsim.errors import UserInputError
+from harvestsim.parallel import default_jobs
 
 from .backend_options import add_backend_options, execution_from_args
 from .evaluate import add_replay_options, check_replay_settings, prepare_default_library
@@ -37,8 +38,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--only", action="store_true", help="run only the --agent ones, not the default set")
     add_registry_option(parser, "--sources", BENCHMARK_SOURCES, "comma list (default: all) of", metavar="LIST",
                         check=False)
-    parser.add_argument("--seeds", type=positive_int, default=3,
-                        help="episodes per condition (seeds seed, seed+1, ...)")
+    parser.add_argument("--seeds", type=positive_int, default=None,
+                        help="episodes per condition (seeds seed, seed+1, ...; default 10, BenchmarkSpec.seeds)")
     parser.add_argument("--seed", type=non_negative_int, default=0)
     parser.add_argument("--shift-minutes", type=positive_float, default=60.0)
     parser.add_argument("--no-ladder", action="store_true", help="skip the confusion accuracy ladder")
@@ -46,7 +47,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--out", type=Path, default=None, help="output directory (overrides runs/<name>)")
     add_library_arguments(parser)
     add_replay_options(parser)
-    add_backend_options(parser)
+    add_backend_options(parser, jobs_default="the cores, at most 4")
     parser.add_argument("--no-progress", action="store_true")
     add_scenario_overrides(parser)
     parser.set_defaults(handler=run)
@@ -57,6 +58,8 @@ def run(args: argparse.Namespace) -> int:
         BENCHMARK_SOURCES,
         DEFAULT_AGENTS,
         BenchmarkSpec,
+        format_paired,
+        paired_rows,
         perception_rates,
         run_benchmark,
         to_results,
@@ -77,6 +80,8 @@ def run(args: argparse.Namespace) -> int:
     )
     for name in agents:
         check_agent_name(name)
+    if args.seeds is None:
+        args.seeds = BenchmarkSpec.seeds
     if args.seeds < 1:
         raise UserInputError(f"--seeds must be >= 1 (got {args.seeds})")
     from agents.evaluation import EvaluationSpec
@@ -87,7 +92,8 @@ def run(args: argparse.Namespace) -> int:
     validate_spec(EvaluationSpec(agent=agents[0], scenario=scenario, episode_s=args.shift_minutes * 60.0))
     out = args.out or Path("runs") / plain_name(args.name, "--name")
     check_writable_dir(out)  # before the library build and the episodes
-    execution = execution_from_args(args)  # Ray started or reached now: a bad address fails before the work
+    execution = execution_from_args(args, default=default_jobs())  # Ray started or reached now: a bad address
+    # fails before the work
     progress = not args.no_progress
     if args.camera_spacing != "visible":
         if "replay" not in sources:
@@ -125,5 +131,11 @@ def run(args: argparse.Namespace) -> int:
             f"{rates['persistence']:.3f}"
         )
     print(format_table(to_results(spec, rows)))
-    print(f"\nwrote {paths['csv']}, {paths['json']}, {paths['report']}, {paths['cdf']} and {paths['accuracy']}")
+    paired = paired_rows(rows)
+    if paired:
+        print(f"\nagainst no-robots, paired by seed ({args.seeds} seeds; mean difference ± 95% CI, Wilcoxon p, "
+              "seeds faster, latency / the agent's oracle-observation latency)")
+        print(format_paired(paired))
+    print(f"\nwrote {paths['csv']}, {paths['json']}, {paths['paired']}, {paths['report']}, {paths['cdf']} and "
+          f"{paths['accuracy']}")
     return 0

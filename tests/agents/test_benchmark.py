@@ -5,9 +5,11 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from agents.benchmark import BenchmarkSpec, perception_rates, run_benchmark, write_outputs
+from agents.benchmark import BenchmarkSpec, paired_rows, perception_rates, run_benchmark, write_outputs
+from agents.evaluation import paired_difference
 from agents.sweep import SweepSpec, parse_grid, run_sweep, write_sweep
 from harvestsim.cli import main
 from harvestsim.errors import UserInputError
@@ -45,6 +47,26 @@ def test_benchmark_end_to_end_and_resume(tiny_library, tmp_path: Path) -> None:
         assert paths[key].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     summary = json.loads(paths["json"].read_text())
     assert {s["obs"] for s in summary} == {"oracle", "replay", "confusion@replay", "confusion 0.8"}
+    # the paired table: bfl:nearest against no-robots seed by seed, recomputed here from the journal
+    lat = {(c.agent, c.label): [e["metrics"]["latency_mean_s"] for e in eps] for c, eps in rows if not c.ladder}
+    paired = {r["obs"]: r for r in paired_rows(rows)}
+    assert set(paired) == {"oracle", "replay", "confusion@replay"}  # no-robots is the reference, not a row
+    for obs, r in paired.items():
+        diffs = [a - b for a, b in zip(lat[("bfl:nearest", obs)], lat[("no-robots", obs)], strict=True)]
+        assert r["agent"] == "bfl:nearest" and r["seeds"] == 2
+        assert r["vs_no_robots_s"] == pytest.approx(sum(diffs) / 2)
+        assert r["faster"] == sum(d < 0 for d in diffs)
+    ratio = sum(lat[("bfl:nearest", "replay")]) / sum(lat[("bfl:nearest", "oracle")])
+    assert paired["replay"]["over_oracle_obs"] == pytest.approx(ratio)
+    assert "Against `no-robots`" in report and paths["paired"].read_text().startswith("agent,obs,latency_s")
+
+
+def test_paired_difference_drops_nan_pairs_and_counts_wins() -> None:
+    d = paired_difference(np.array([1.0, 2.0, 3.0, np.nan, 9.0]), np.array([2.0, 2.0, 5.0, 1.0, 4.0]))
+    assert d["n"] == 4 and d["mean"] == pytest.approx((-1 + 0 - 2 + 5) / 4) and d["lower"] == 2
+    assert 0 < d["wilcoxon_p"] <= 1
+    same = paired_difference(np.ones(3), np.ones(3))
+    assert same["mean"] == 0 and same["wilcoxon_p"] == 1.0 and same["lower"] == 0
 
 
 def test_sweep_writes_grid_and_heatmap(tmp_path: Path) -> None:
