@@ -3,14 +3,18 @@ much each loses on another look, resolution and frame rate than it was fitted on
 
 Protocol: both classifiers are fitted on polytunnel sessions at 640x480 / 10 fps (world seeds ``seed + k``) and
 tested on held-out sessions (seeds ``seed + 1000 + k``) rendered as polytunnel 640x480 / 10 fps (the base), orchard,
-320x240, 160x120 and 25 fps. The paper classifier is the threshold rule (proposed set) calibrated twice: on the
+320x240, 160x120 and 25 fps, and under other light and camera conditions: ``harsh`` doubles the lighting drift,
+flicker, motion blur, sensor noise, camera shake, wind and shadows (``CONDITION_CHALLENGES``), ``calm`` switches
+them off. The paper classifier is the threshold rule (proposed set) calibrated twice: on the
 paper-preset picking + unloading clips (what the library used before) and on the same fit sessions. The temporal
 classifier is ``ActivityClassifier`` fitted on the fit sessions' window rows with the shipped recipe's settings
 (``TrainingSpec().fit_params()``), scored twice: with its threshold chosen on the fit sessions (the recipe's ``cv``
 rule) and at 0.5, the decision point its sample weights define (a threshold chosen on one look is fitted to that
 look; the row at 0.5 isolates what the features and trees carry over). Transfer drop = base balanced accuracy
-minus the variant's, in points. The shipped default model (``harvestsim activity train``: both looks, three sizes,
-other world seeds; these held-out seeds were held out there too) is scored on the same sessions, for reference.
+minus the variant's, in points; the share of labelled frames each scores (detected, and decided where a model
+leaves frames undecided) is printed beside it. The shipped default model (``harvestsim activity train``: both
+looks, three sizes, other world seeds; these held-out seeds were held out there too) is scored on the same sessions,
+for reference.
 Last, the renderer check: with oracle masks, near pickers' per-frame motion
 statistics for picking against idle (``perception.motion_check``: medians, AUC, overlap per statistic).
 
@@ -50,7 +54,10 @@ VARIANTS: dict[str, dict] = {  # held-out test sets: what differs from the fitte
     "320x240": {"sizes": ((320, 240),)},
     "160x120": {"sizes": ((160, 120),)},
     "25fps": {"fps_values": (25.0,)},
+    "harsh": {"conditions": 2.0},  # light, camera and weather challenges doubled (CONDITION_CHALLENGES)
+    "calm": {"conditions": 0.0},  # the same challenges off: steady light, no noise, blur, shake, wind or shadows
 }
+TRANSFER_VARIANTS = ("orchard", "320x240", "160x120", "25fps")  # what issue 12's transfer target names
 
 
 TEMPORAL_AT_HALF = "temporal, threshold 0.5"
@@ -160,6 +167,9 @@ def main() -> None:
     for clf in clfs:
         line = f"{clf:<36}" + "".join(f"{100 * results[v][clf].balanced_accuracy:>10.1f}" for v in results)
         print(line)
+    print(f"\n{'scored % (detected and decided)':<36}" + "".join(f"{v:>10}" for v in results))
+    for clf in clfs:  # a model with an undecided band scores fewer frames: its accuracy is over those
+        print(f"{clf:<36}" + "".join(f"{100 * results[v][clf].scored_share:>10.1f}" for v in results))
     if "base" in results:
         print(f"\n{'transfer drop (points, base - variant)':<36}" + "".join(f"{v:>10}" for v in results if
                                                                           v != "base"))
@@ -170,14 +180,16 @@ def main() -> None:
     if "base" in results:
         for clf in ("temporal", TEMPORAL_AT_HALF):
             t = results["base"][clf]
-            drops = [100 * (t.balanced_accuracy - results[v][clf].balanced_accuracy) for v in results if v != "base"]
+            drops = [100 * (t.balanced_accuracy - results[v][clf].balanced_accuracy) for v in results
+                     if v in TRANSFER_VARIANTS]
             checks = [("idle called NP >= 85 %", t.per_activity["idle"].accuracy >= 0.85),
                       ("picking called P >= 85 %", t.per_activity["picking"].accuracy >= 0.85),
                       ("walking / transport called NP >= 90 %",
                        all(not t.per_activity[a].scored or t.per_activity[a].accuracy >= 0.90
                            for a in ("walking", "transport"))),
                       ("balanced accuracy >= 0.85", t.balanced_accuracy >= 0.85),
-                      ("every transfer drop <= 5 points", bool(drops) and max(drops) <= 5.0)]
+                      (f"every transfer drop ({', '.join(TRANSFER_VARIANTS)}) <= 5 points",
+                       bool(drops) and max(drops) <= 5.0)]
             chosen = "" if clf == TEMPORAL_AT_HALF else f" (threshold {model.threshold:.3f}, chosen on the fit)"
             print(f"\nissue 12 targets, {clf}{chosen} on held-out sessions: "
                   + "; ".join(f"{name}: {'yes' if ok else 'NO'}" for name, ok in checks))

@@ -27,6 +27,9 @@ from .weighting import check_weighting
 from .windows import WindowConfig
 
 _LOOKS = ("polytunnel", "orchard")
+# RenderConfig's challenges of light, camera and weather, not of the scene's content (occlusion, foliage); kept here,
+# not in harvestsim.video, whose code hash keys every rendered video
+CONDITION_CHALLENGES = ("lighting", "flicker", "motion_blur", "sensor_noise", "camera_shake", "wind", "shadows")
 
 
 THRESHOLD_GRID = np.round(np.arange(0.30, 0.951, 0.025), 3)
@@ -51,13 +54,23 @@ class SessionSpec:
     fps: float = 10.0
     start_within_m: float = 4.0  # pickers start within this distance of the camera's row head
     manual: bool = False  # no robots: pickers carry their full trays to the station themselves
+    conditions: float = 1.0  # light, camera and weather challenges (CONDITION_CHALLENGES) times this; 1 = default
 
     @property
     def name(self) -> str:
         """Folder name; carries a hash of the renderer and world code, so a changed renderer renders again."""
         return (f"{self.look}-{self.width}x{self.height}-{self.fps:g}fps-m{self.minutes:g}-"
                 f"start{self.start_within_m:g}-seed{self.seed}{'-manual' if self.manual else ''}"
-                f"-r{renderer_fingerprint()}")
+                f"{'' if self.conditions == 1.0 else f'-c{self.conditions:g}'}-r{renderer_fingerprint()}")
+
+    def render_config(self):
+        """How the session is drawn: its look, size and frame rate, the condition challenges scaled (at most 3)."""
+        from harvestsim.video import RenderConfig
+
+        config = RenderConfig(look=self.look, width=self.width, height=self.height, fps=self.fps)
+        if self.conditions == 1.0:
+            return config
+        return config.replace(**{n: min(3.0, getattr(config, n) * self.conditions) for n in CONDITION_CHALLENGES})
 
 
 TEST_SEED_OFFSET = 1000  # held-out sessions use world seeds seed + 1000 + k: never the fitted ones
@@ -97,6 +110,7 @@ class TrainingSpec:
     max_leaf_nodes: int = 16  # leaves per tree; shipped: 16
     # NP only when P(picking) <= it, undecided between it and the threshold (None: no undecided band); shipped: 0.3
     np_threshold: float | None = None
+    conditions: float = 1.0  # every session's light, camera and weather challenges times this (SessionSpec); 1
 
     def __post_init__(self) -> None:
         check_weighting(self.weighting, "activity training")
@@ -114,6 +128,9 @@ class TrainingSpec:
         if self.sessions < 1 or self.test_sessions < 0:
             raise ConfigError(f"activity training needs sessions >= 1 and test_sessions >= 0 "
                               f"(got {self.sessions}, {self.test_sessions})")
+        if not 0 <= self.conditions <= 3:
+            raise ConfigError(f"activity training conditions must be in [0, 3] (0: none, 1: default), got "
+                              f"{self.conditions}")
         if not 0 < self.minutes <= 60:
             raise ConfigError(f"activity training minutes must be in (0, 60], got {self.minutes}")
         if not self.starts or any(s <= 0 for s in self.starts):
@@ -142,7 +159,7 @@ class TrainingSpec:
                 size, fps = (k // (n_look * n_start)) % n_size, (k // (n_look * n_start * n_size)) % n_fps
             w, h = self.sizes[size]
             out.append(SessionSpec(seed + k, self.looks[look], self.minutes, int(w), int(h),
-                                   float(self.fps_values[fps]), float(self.starts[start]), manual))
+                                   float(self.fps_values[fps]), float(self.starts[start]), manual, self.conditions))
         return out
 
     def _library_specs(self) -> list[SessionSpec]:
@@ -150,7 +167,7 @@ class TrainingSpec:
 
         look = RenderConfig()
         return [SessionSpec(self.seed + self.sessions + k, look.look, self.minutes, look.width, look.height,
-                            float(look.fps), float(self.starts[k % len(self.starts)]))
+                            float(look.fps), float(self.starts[k % len(self.starts)]), conditions=self.conditions)
                 for k in range(self.library_sessions)]
 
     def split(self) -> tuple[list[SessionSpec], list[SessionSpec]]:
@@ -180,7 +197,8 @@ class TrainingSpec:
                        manual_test_sessions=record["manual_test_sessions"],
                        library_sessions=record["library_sessions"], weighting=record["weighting"],
                        threshold=record["threshold"], np_threshold=record.get("np_threshold"),
-                       max_iter=record["max_iter"], max_leaf_nodes=record["max_leaf_nodes"])
+                       max_iter=record["max_iter"], max_leaf_nodes=record["max_leaf_nodes"],
+                       conditions=record.get("conditions", 1.0))
         except (KeyError, TypeError, ValueError, ConfigError) as exc:
             raise UserInputError(f"activity model training record is incomplete or invalid ({exc})") from None
         described = spec.describe()
@@ -196,7 +214,7 @@ class TrainingSpec:
                 "window": self.window.to_dict(), "scenario": "paper-condensed (perception.default_library)",
                 "manual_sessions": self.manual_sessions, "manual_test_sessions": self.manual_test_sessions,
                 "library_sessions": self.library_sessions, "weighting": self.weighting, "threshold": self.threshold,
-                "np_threshold": self.np_threshold,
+                "np_threshold": self.np_threshold, "conditions": self.conditions,
                 "max_iter": self.max_iter, "max_leaf_nodes": self.max_leaf_nodes,
                 "fit": [s.name for s in fit],
                 "held_out": [s.name for s in test]}
@@ -217,7 +235,6 @@ def session_scenario(spec: SessionSpec):
 def render_session(spec: SessionSpec, root: str | Path) -> Path:
     """Render (or reuse) one session under ``root``; returns its labelled-video directory."""
     from harvestsim.dataset import load_video
-    from harvestsim.video import RenderConfig
     from harvestsim.video.datasets import generate_library_dataset
     from harvestsim.world import simulate_activity_timelines
 
@@ -230,9 +247,8 @@ def render_session(spec: SessionSpec, root: str | Path) -> Path:
         pass
     timelines = simulate_activity_timelines(session_scenario(spec), spec.minutes * 60.0, spec.seed, fps=spec.fps,
                                             start_within_m=spec.start_within_m)
-    config = RenderConfig(look=spec.look, width=spec.width, height=spec.height, fps=spec.fps)
-    generate_library_dataset(out, minutes=spec.minutes, seed=spec.seed, timelines=timelines, config=config,
-                             progress=False)
+    generate_library_dataset(out, minutes=spec.minutes, seed=spec.seed, timelines=timelines,
+                             config=spec.render_config(), progress=False)
     return video_dir
 
 

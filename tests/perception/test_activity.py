@@ -397,6 +397,10 @@ def test_cli_train_clips_refuses_bad_values_in_one_line(tmp_path: Path, capsys) 
                    "--data", str(tmp_path / "d")])
         err = capsys.readouterr().err.strip()
         assert rc == 2 and "--np-threshold" in err and len(err.splitlines()) == 1
+    rc = main(["activity", "train", "--out", str(tmp_path / "m.joblib"), "--conditions", "4",
+               "--data", str(tmp_path / "d")])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and "conditions" in err and len(err.splitlines()) == 1 and not (tmp_path / "d").exists()
 
 
 def test_an_undecided_band_leaves_unsure_frames_missing_and_is_saved_with_the_model(tmp_path: Path) -> None:
@@ -441,6 +445,31 @@ def test_fit_on_clips_the_band_to_the_chosen_threshold_and_the_spec_records_it()
         TrainingSpec.from_record({**spec.describe(), "held_out": ["someone-else"]})
     with pytest.raises(UserInputError, match="incomplete"):
         TrainingSpec.from_record({"sessions": 2})
+
+
+def test_sessions_under_other_light_and_camera_conditions_are_their_own_renders() -> None:
+    from harvestsim.errors import ConfigError
+    from harvestsim.video import RenderConfig
+    from harvestsim.video.config import CHALLENGES
+    from perception.activity.training import CONDITION_CHALLENGES, TrainingSpec
+
+    spec = TrainingSpec(sessions=2, test_sessions=1, conditions=2.0)
+    fit, held_out = spec.split()
+    default_fit, default_held_out = TrainingSpec(sessions=2, test_sessions=1).split()
+    assert all(s.conditions == 2.0 for s in [*fit, *held_out])
+    assert {s.name for s in fit}.isdisjoint(s.name for s in default_fit)  # another cache folder, rendered anew
+    assert [s.name for s in default_fit] == [s.name.replace("-c2-", "-") for s in fit]  # defaults keep their names
+    base, harsh = default_held_out[0].render_config(), held_out[0].render_config()
+    assert default_held_out[0].render_config() == RenderConfig(look=base.look, width=base.width,
+                                                               height=base.height, fps=base.fps)
+    for name in CHALLENGES:  # light and camera challenges doubled, the scene's own (occlusion, foliage) kept
+        want = 2 * getattr(base, name) if name in CONDITION_CHALLENGES else getattr(base, name)
+        assert getattr(harsh, name) == pytest.approx(min(3.0, want)), name
+    assert TrainingSpec.from_record(spec.describe()) == spec
+    older = {k: v for k, v in spec.describe().items() if k not in ("conditions", "fit", "held_out")}
+    assert TrainingSpec.from_record(older).conditions == 1.0  # records from before the field
+    with pytest.raises(ConfigError, match="conditions"):
+        TrainingSpec(conditions=-1.0)
 
 
 def test_the_shipped_model_has_its_undecided_band_and_says_how_it_was_chosen() -> None:
