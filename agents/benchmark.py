@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from harvestsim.atomic import atomic_write_json, atomic_write_text, dumps_strict
+from harvestsim.atomic import atomic_write_csv, atomic_write_json, atomic_write_text, dumps_strict
 from harvestsim.parallel import SERIAL, Execution, run_jobs
 from harvestsim.world import ScenarioConfig, resolve_scenario, scenario_label, scenario_to_dict
 
@@ -242,18 +242,6 @@ def format_paired(paired: Sequence[dict[str, Any]]) -> str:
     return text_table(header, body)
 
 
-def write_paired(paired: Sequence[dict[str, Any]], path: Path) -> Path:
-    import csv
-    import io
-
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=list(paired[0]) if paired else ["agent"])
-    writer.writeheader()
-    writer.writerows(paired)
-    atomic_write_text(path, buf.getvalue())
-    return path
-
-
 def write_outputs(spec: BenchmarkSpec, rows, rates: dict[str, float] | None, out_dir: Path) -> dict[str, Path]:
     """Results CSV + JSON, the Markdown report and the plots; returns their paths."""
     from .benchmark_plots import plot_latency_cdf, plot_latency_vs_accuracy
@@ -261,7 +249,7 @@ def write_outputs(spec: BenchmarkSpec, rows, rates: dict[str, float] | None, out
     main = to_results(spec, rows)
     csv_path, json_path = write_results(main + to_results(spec, rows, ladder=True), out_dir)
     paired = paired_rows(rows)
-    paired_path = write_paired(paired, out_dir / "paired.csv")
+    paired_path = atomic_write_csv(out_dir / "paired.csv", paired, None if paired else ["agent"])
     cdf = plot_latency_cdf(rows, out_dir / "latency_cdf.png")
     acc = plot_latency_vs_accuracy(rows, rates, out_dir / "latency_vs_accuracy.png")
     report = out_dir / "report.md"

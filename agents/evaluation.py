@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import csv
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -14,7 +13,7 @@ from scipy import stats
 from tqdm import tqdm
 
 from envs.tray_dispatch import TrayDispatchEnv
-from harvestsim.atomic import atomic_write_json, atomic_write_text, strict_json
+from harvestsim.atomic import atomic_write_csv, atomic_write_json, strict_json
 from harvestsim.world import ScenarioConfig, resolve_scenario, scenario_label, scenario_to_dict
 
 from .registry import agent_class, make_agent
@@ -126,8 +125,6 @@ def evaluate(spec: EvaluationSpec, progress: bool = True, execution: Any = None)
 
 def write_results(results: Sequence[EvaluationResult], out_dir: Path) -> tuple[Path, Path]:
     """Per-episode CSV and a summary JSON for one or more evaluations; returns both paths."""
-    import io
-
     rows = []
     for res in results:
         for k, ep in enumerate(res.episodes):
@@ -140,13 +137,8 @@ def write_results(results: Sequence[EvaluationResult], out_dir: Path) -> tuple[P
                     **ep,
                 }
             )
-    buf = io.StringIO()
-    columns = list(dict.fromkeys(k for row in rows for k in row))  # sources add their own metrics (replay_*)
-    writer = csv.DictWriter(buf, fieldnames=columns, restval="")
-    writer.writeheader()
-    writer.writerows(rows)
     csv_path, json_path = out_dir / "episodes.csv", out_dir / "summary.json"
-    atomic_write_text(csv_path, buf.getvalue())
+    atomic_write_csv(csv_path, rows, restval="")  # every row's keys: sources add their own metrics (replay_*)
     summary = [
         {
             "agent": r.spec.agent,

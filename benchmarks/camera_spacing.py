@@ -13,8 +13,6 @@ Issue 12's dispatch targets: ``bfl:nearest`` on replay faster than no robots and
 from __future__ import annotations
 
 import argparse
-import csv
-import io
 import math
 from pathlib import Path
 
@@ -22,7 +20,7 @@ import numpy as np
 from tqdm import tqdm
 
 from agents.evaluation import EvaluationSpec, evaluate, mean_ci, paired_difference
-from harvestsim.atomic import atomic_save_figure, atomic_write_json, atomic_write_text, check_writable_dir
+from harvestsim.atomic import atomic_save_figure, atomic_write_csv, atomic_write_json, check_writable_dir
 from harvestsim.parallel import Execution, default_jobs
 
 AGENTS = ("bfl:nearest", "predictive", "predictive:roster")
@@ -134,12 +132,7 @@ def main(argv: list[str] | None = None) -> int:
           "no robots; faster: seeds faster than no robots")
     print(format_table(rows))
     atomic_write_json(args.out / "camera_spacing.json", rows)
-    fields = list(dict.fromkeys(k for r in rows for k in r))
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=fields)
-    writer.writeheader()
-    writer.writerows(rows)
-    atomic_write_text(args.out / "camera_spacing.csv", buf.getvalue())
+    atomic_write_csv(args.out / "camera_spacing.csv", rows)
     plot(rows, args.out / "camera_spacing.png")
     print(f"wrote {args.out}/camera_spacing.csv, camera_spacing.json and camera_spacing.png")
     return 0

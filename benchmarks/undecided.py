@@ -24,8 +24,6 @@ from __future__ import annotations
 
 import argparse
 import copy
-import csv
-import io
 import math
 from dataclasses import replace
 from pathlib import Path
@@ -35,7 +33,7 @@ from tqdm import tqdm
 
 from agents.evaluation import EvaluationSpec, evaluate, mean_ci, paired_difference
 from harvestsim.activity import class_of_codes
-from harvestsim.atomic import atomic_write_json, atomic_write_text, check_writable_dir
+from harvestsim.atomic import atomic_write_csv, atomic_write_json, check_writable_dir
 from harvestsim.parallel import Execution, default_jobs
 from perception.activity.default import load_activity_model
 from perception.activity.model import N_CLASSES, ActivityClassifier, band_within
@@ -191,11 +189,7 @@ def main() -> None:
     print(" | ".join(f"{k:>14}" for k in keys))
     for r in rows:
         print(" | ".join(f"{_fmt(r.get(k)):>14}" for k in keys))
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=keys, extrasaction="ignore")
-    w.writeheader()
-    w.writerows(rows)
-    atomic_write_text(args.out / "undecided.csv", buf.getvalue())
+    atomic_write_csv(args.out / "undecided.csv", rows, keys, extrasaction="ignore")
     atomic_write_json(args.out / "undecided.json", {"chosen": chosen, "episodes": args.episodes, "rows": rows})
     print(f"wrote {args.out / 'undecided.csv'} and {args.out / 'undecided.json'}")
 

@@ -10,7 +10,7 @@ import json
 import math
 import os
 import tempfile
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import IO, Any
@@ -48,6 +48,21 @@ def atomic_write_text(path: str | Path, text: str) -> Path:
     with atomic_open(path, "w", newline="") as fh:
         fh.write(text)
     return Path(path)
+
+
+def atomic_write_csv(path: str | Path, rows: Sequence[Mapping[str, Any]], fieldnames: Sequence[str] | None = None,
+                     **writer_kwargs: Any) -> Path:
+    """``rows`` as a CSV table with a header (``csv.DictWriter``); ``fieldnames`` default: every key of the rows,
+    in the order first seen."""
+    import csv
+    import io
+
+    names = list(fieldnames) if fieldnames is not None else list(dict.fromkeys(k for r in rows for k in r))
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=names, **writer_kwargs)
+    writer.writeheader()
+    writer.writerows(rows)
+    return atomic_write_text(path, buf.getvalue())
 
 
 def strict_json(value: Any) -> Any:

@@ -10,9 +10,7 @@ continues from it, and a crashed or interrupted run keeps it), ``progress.json``
 from __future__ import annotations
 
 import contextlib
-import csv
 import importlib.util
-import io
 import json
 import math
 import time
@@ -26,7 +24,7 @@ from tqdm import tqdm
 from envs.features import FILL_FEATURES, FillFeaturesWrapper
 from envs.tray_dispatch import TrayDispatchEnv
 from envs.wrappers import wrap_action_mode
-from harvestsim.atomic import atomic_write_json, atomic_write_text
+from harvestsim.atomic import atomic_write_csv, atomic_write_json, atomic_write_text
 from harvestsim.errors import UserInputError
 from harvestsim.world import resolve_scenario, scenario_label
 
@@ -287,11 +285,7 @@ def _write_progress(out: Path, history: dict[str, Any], title: str) -> Path:
     atomic_write_json(out / "progress.json", history, indent=1)
     rows = history["evaluations"]
     if rows:
-        buf = io.StringIO()
-        writer = csv.DictWriter(buf, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
-        atomic_write_text(out / "evaluations.csv", buf.getvalue())
+        atomic_write_csv(out / "evaluations.csv", rows, list(rows[0]))
     return plot_learning_curve(history, out / "learning_curve.png", title)
 
 

@@ -19,6 +19,7 @@ import numpy as np
 from harvestsim.activity import ACTIVITY_CODES, Activity
 from harvestsim.errors import ConfigError, DatasetError, UserInputError
 from harvestsim.parallel import run_jobs
+from harvestsim.video.config import CHALLENGES
 from harvestsim.video.fingerprint import renderer_fingerprint
 
 from .model import SUBACTIVITIES, ActivityClassifier, band_within
@@ -27,9 +28,10 @@ from .weighting import check_weighting
 from .windows import WindowConfig
 
 _LOOKS = ("polytunnel", "orchard")
-# RenderConfig's challenges of light, camera and weather, not of the scene's content (occlusion, foliage); kept here,
-# not in harvestsim.video, whose code hash keys every rendered video
-CONDITION_CHALLENGES = ("lighting", "flicker", "motion_blur", "sensor_noise", "camera_shake", "wind", "shadows")
+# RenderConfig's challenges of the scene's content, which SessionSpec.conditions leaves as they are; the others are
+# light, camera and weather. Kept here, not in harvestsim.video, whose code hash keys every rendered video.
+SCENE_CHALLENGES = ("occlusion", "foliage")
+CONDITION_CHALLENGES = tuple(name for name in CHALLENGES if name not in SCENE_CHALLENGES)
 
 
 THRESHOLD_GRID = np.round(np.arange(0.30, 0.951, 0.025), 3)
@@ -70,7 +72,7 @@ class SessionSpec:
         config = RenderConfig(look=self.look, width=self.width, height=self.height, fps=self.fps)
         if self.conditions == 1.0:
             return config
-        return config.replace(**{n: min(3.0, getattr(config, n) * self.conditions) for n in CONDITION_CHALLENGES})
+        return config.scaled_challenges(self.conditions).replace(**{n: getattr(config, n) for n in SCENE_CHALLENGES})
 
 
 TEST_SEED_OFFSET = 1000  # held-out sessions use world seeds seed + 1000 + k: never the fitted ones
