@@ -43,9 +43,11 @@ def register(sub) -> None:
                    help="metres from the camera the pickers start within, cycled: near / mid / far (default 4,12,20)")
     p.add_argument("--fast-s", type=non_negative_float, default=0.5,
                    help="seconds of the switch-detecting fast means (default 0.5, as shipped; 0 = none)")
-    p.add_argument("--conditions", type=non_negative_float, default=1.0,
+    p.add_argument("--conditions", default="1,2",
                    help="light, camera and weather challenges (lighting drift, flicker, motion blur, sensor noise, "
-                        "camera shake, wind, shadows) times this, at most 3 (default 1, as shipped; 0 = none)")
+                        "camera shake, wind, shadows) times these, comma-separated, each in [0, 3] (1 = the "
+                        "default look, 0 = none). Several: the slowest digit of the fit sessions, cycled in the "
+                        "library-like and held-out ones (default 1,2, as shipped: half of those doubled)")
     _add_weighting(p, "pnp", "P and NP halves, as in the shipped model")
     p.add_argument("--threshold", type=_threshold, default="cv",
                    help="P(picking) threshold: a number in (0, 1), cv (best out-of-fold balanced accuracy, 3 folds "
@@ -164,7 +166,8 @@ def run_train(args: argparse.Namespace) -> int:
         detector=args.detector, manual_sessions=args.manual_sessions, manual_test_sessions=args.manual_test_sessions,
         library_sessions=args.library_sessions, window=WindowConfig(fast_s=args.fast_s), weighting=args.weighting,
         threshold=args.threshold, np_threshold=args.np_threshold, max_iter=args.max_iter,
-        max_leaf_nodes=args.max_leaf_nodes, conditions=args.conditions), "sessions", train_activity_model)
+        max_leaf_nodes=args.max_leaf_nodes, conditions=_floats("--conditions", args.conditions)), "sessions",
+        train_activity_model)
     print(f"fitted on {len(report.fit_sessions)} sessions, held out {len(report.test_sessions)} "
           f"({', '.join(report.test_sessions)})")
     if report.test_sessions:

@@ -10,6 +10,7 @@ training inputs with the matched picker's ground-truth sub-activity as target.
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -78,6 +79,11 @@ class SessionSpec:
 TEST_SEED_OFFSET = 1000  # held-out sessions use world seeds seed + 1000 + k: never the fitted ones
 MANUAL_SEED_OFFSET = 500  # sessions without robots: seeds seed + 500 + k (held out: seed + 1500 + k)
 SHIPPED_FAST_S = 0.5  # the shipped recipe's switch-detecting fast means (WindowConfig.fast_s), in s
+SHIPPED_NP_THRESHOLD = 0.3  # the shipped undecided band's lower end (TrainingSpec.np_threshold); how it was chosen:
+SHIPPED_NP_THRESHOLD_RULE = (
+    "chosen by bfl:nearest dispatch latency on replay of the 6 held-out sessions, validation seeds (python -m "
+    "benchmarks.undecided), for the model of 2026-12-18 07:40 and kept since; a frame with P(picking) in (0.3, "
+    "threshold] is undecided")
 
 
 @dataclass(frozen=True)
@@ -89,9 +95,12 @@ class TrainingSpec:
     sessions cycle each choice on its own period (look k % L, start k % S, size (k + k // S) % Z, rate k % R), so
     a few of them already mix sizes, starts and looks. ``library_sessions`` more fit sessions (world seeds
     ``seed + sessions + k``, starts cycling) are filmed as the default library is (``RenderConfig()``: polytunnel,
-    640x480, 10 fps), so the deployment's own look and size weigh most. ``manual_sessions`` /
-    ``manual_test_sessions`` more of each (seeds + 500, same cycling) are filmed without robots: the crew carries its
-    full trays to the station itself, so the model sees transport, which the robot-served sessions never show."""
+    640x480, 10 fps), so the deployment's own look and size weigh most. ``conditions`` (light, camera and weather
+    strengths, SessionSpec) is the slowest digit of the fit sessions, cycles on its own in the library sessions
+    (k % C) and in the held-out ones ((k + k // L) % C), so a second strength reaches the library sessions first.
+    ``manual_sessions`` / ``manual_test_sessions`` more of each (seeds + 500, same cycling) are filmed without
+    robots: the crew carries its full trays to the station itself, so the model sees transport, which the
+    robot-served sessions never show."""
 
     sessions: int = 12
     minutes: float = 4.0
@@ -112,10 +121,14 @@ class TrainingSpec:
     max_leaf_nodes: int = 16  # leaves per tree; shipped: 16
     # NP only when P(picking) <= it, undecided between it and the threshold (None: no undecided band); shipped: 0.3
     np_threshold: float | None = None
-    conditions: float = 1.0  # every session's light, camera and weather challenges times this (SessionSpec); 1
+    # light, camera and weather challenge strengths the sessions cycle through (SessionSpec.conditions); a number
+    # means that one strength. Shipped: (1, 2): half the library-like and held-out sessions under doubled challenges
+    conditions: tuple[float, ...] = (1.0,)
 
     def __post_init__(self) -> None:
         check_weighting(self.weighting, "activity training")
+        if isinstance(self.conditions, int | float):
+            object.__setattr__(self, "conditions", (float(self.conditions),))
         if (isinstance(self.threshold, str) and self.threshold not in THRESHOLD_RULES) or \
                 (not isinstance(self.threshold, str) and not 0 < self.threshold < 1):
             raise ConfigError(f"activity training threshold {self.threshold!r}: a number in (0, 1) or one of "
@@ -130,9 +143,9 @@ class TrainingSpec:
         if self.sessions < 1 or self.test_sessions < 0:
             raise ConfigError(f"activity training needs sessions >= 1 and test_sessions >= 0 "
                               f"(got {self.sessions}, {self.test_sessions})")
-        if not 0 <= self.conditions <= 3:
-            raise ConfigError(f"activity training conditions must be in [0, 3] (0: none, 1: default), got "
-                              f"{self.conditions}")
+        if not self.conditions or any(not 0 <= c <= 3 for c in self.conditions):
+            raise ConfigError(f"activity training conditions must each be in [0, 3] (0: none, 1: default), got "
+                              f"{', '.join(f'{c:g}' for c in self.conditions) or 'none'}")
         if not 0 < self.minutes <= 60:
             raise ConfigError(f"activity training minutes must be in (0, 60], got {self.minutes}")
         if not self.starts or any(s <= 0 for s in self.starts):
@@ -153,15 +166,19 @@ class TrainingSpec:
     def _specs(self, count: int, seed: int, held_out: bool = False, manual: bool = False) -> list[SessionSpec]:
         out = []
         n_look, n_start, n_size, n_fps = len(self.looks), len(self.starts), len(self.sizes), len(self.fps_values)
+        n_cond = len(self.conditions)
         for k in range(count):
             if held_out:
                 look, start, size, fps = k % n_look, k % n_start, (k + k // n_start) % n_size, k % n_fps
+                cond = (k + k // n_look) % n_cond
             else:
                 look, start = k % n_look, (k // n_look) % n_start
                 size, fps = (k // (n_look * n_start)) % n_size, (k // (n_look * n_start * n_size)) % n_fps
+                cond = (k // (n_look * n_start * n_size * n_fps)) % n_cond
             w, h = self.sizes[size]
             out.append(SessionSpec(seed + k, self.looks[look], self.minutes, int(w), int(h),
-                                   float(self.fps_values[fps]), float(self.starts[start]), manual, self.conditions))
+                                   float(self.fps_values[fps]), float(self.starts[start]), manual,
+                                   float(self.conditions[cond])))
         return out
 
     def _library_specs(self) -> list[SessionSpec]:
@@ -169,7 +186,8 @@ class TrainingSpec:
 
         look = RenderConfig()
         return [SessionSpec(self.seed + self.sessions + k, look.look, self.minutes, look.width, look.height,
-                            float(look.fps), float(self.starts[k % len(self.starts)]), conditions=self.conditions)
+                            float(look.fps), float(self.starts[k % len(self.starts)]),
+                            conditions=float(self.conditions[k % len(self.conditions)]))
                 for k in range(self.library_sessions)]
 
     def split(self) -> tuple[list[SessionSpec], list[SessionSpec]]:
@@ -200,7 +218,7 @@ class TrainingSpec:
                        library_sessions=record["library_sessions"], weighting=record["weighting"],
                        threshold=record["threshold"], np_threshold=record.get("np_threshold"),
                        max_iter=record["max_iter"], max_leaf_nodes=record["max_leaf_nodes"],
-                       conditions=record.get("conditions", 1.0))
+                       conditions=tuple(np.atleast_1d(record.get("conditions", 1.0)).astype(float).tolist()))
         except (KeyError, TypeError, ValueError, ConfigError) as exc:
             raise UserInputError(f"activity model training record is incomplete or invalid ({exc})") from None
         described = spec.describe()
@@ -216,7 +234,7 @@ class TrainingSpec:
                 "window": self.window.to_dict(), "scenario": "paper-condensed (perception.default_library)",
                 "manual_sessions": self.manual_sessions, "manual_test_sessions": self.manual_test_sessions,
                 "library_sessions": self.library_sessions, "weighting": self.weighting, "threshold": self.threshold,
-                "np_threshold": self.np_threshold, "conditions": self.conditions,
+                "np_threshold": self.np_threshold, "conditions": list(self.conditions),
                 "max_iter": self.max_iter, "max_leaf_nodes": self.max_leaf_nodes,
                 "fit": [s.name for s in fit],
                 "held_out": [s.name for s in test]}
@@ -419,6 +437,13 @@ def fit_and_score(fit_rows: Sequence[SessionRows], test_rows: Sequence[SessionRo
     fit_score = confusion_of(fit_rows, model)
     test_score = confusion_of(test_rows, model) if test_rows else fl_confusion(np.zeros(0), np.zeros(0))
     model.metadata["held_out_score"] = test_score.as_dict()
+    if model.np_threshold is not None:  # what the undecided band does: the same held-out frames without it
+        model.metadata["np_threshold_rule"] = SHIPPED_NP_THRESHOLD_RULE \
+            if model.np_threshold == SHIPPED_NP_THRESHOLD else "given (np_threshold)"
+        if test_rows:
+            without = copy.copy(model)
+            without.np_threshold = None
+            model.metadata["held_out_score_without_band"] = confusion_of(test_rows, without).as_dict()
     model.metadata["fit_balanced_accuracy"] = fit_score.balanced_accuracy
     return TrainReport(model, fit_score, test_score, tuple(s.name for s in fit_rows),
                        tuple(s.name for s in test_rows))

@@ -397,10 +397,11 @@ def test_cli_train_clips_refuses_bad_values_in_one_line(tmp_path: Path, capsys) 
                    "--data", str(tmp_path / "d")])
         err = capsys.readouterr().err.strip()
         assert rc == 2 and "--np-threshold" in err and len(err.splitlines()) == 1
-    rc = main(["activity", "train", "--out", str(tmp_path / "m.joblib"), "--conditions", "4",
-               "--data", str(tmp_path / "d")])
-    err = capsys.readouterr().err.strip()
-    assert rc == 2 and "conditions" in err and len(err.splitlines()) == 1 and not (tmp_path / "d").exists()
+    for value in ("4", "1,x", "1,-1"):
+        rc = main(["activity", "train", "--out", str(tmp_path / "m.joblib"), "--conditions", value,
+                   "--data", str(tmp_path / "d")])
+        err = capsys.readouterr().err.strip()
+        assert rc == 2 and "conditions" in err and len(err.splitlines()) == 1 and not (tmp_path / "d").exists()
 
 
 def test_an_undecided_band_leaves_unsure_frames_missing_and_is_saved_with_the_model(tmp_path: Path) -> None:
@@ -426,6 +427,21 @@ def test_an_undecided_band_leaves_unsure_frames_missing_and_is_saved_with_the_mo
     for bad in (0.7, 0.0, "0.3"):  # above the threshold, not positive, not a number
         with pytest.raises(ConfigError, match="np_threshold"):
             ActivityClassifier(threshold=0.6, np_threshold=bad)
+
+
+def test_a_fitted_model_says_how_its_band_was_chosen_and_what_it_scores_without_it() -> None:
+    from perception.activity.training import SHIPPED_NP_THRESHOLD, confusion_of, fit_and_score
+
+    kw = {"max_bins": 15, "min_samples_leaf": 20, "max_iter": 10}
+    fit, held_out = _toy_sessions(2), _toy_sessions(3)[2:]
+    for band, rule in ((SHIPPED_NP_THRESHOLD, "benchmarks.undecided"), (0.2, "given")):
+        model = fit_and_score(fit, held_out, 0, WindowConfig(), {}, threshold=0.6, np_threshold=band, **kw).model
+        assert rule in model.metadata["np_threshold_rule"]
+        without = model.metadata["held_out_score_without_band"]
+        plain = fit_and_score(fit, held_out, 0, WindowConfig(), {}, threshold=0.6, **kw).model
+        assert without == confusion_of(held_out, plain).as_dict()  # the same trees, no undecided frames
+        assert without["scored_share"] > model.metadata["held_out_score"]["scored_share"]
+    assert "np_threshold_rule" not in plain.metadata
 
 
 def test_fit_on_clips_the_band_to_the_chosen_threshold_and_the_spec_records_it() -> None:
@@ -467,9 +483,30 @@ def test_sessions_under_other_light_and_camera_conditions_are_their_own_renders(
         assert getattr(harsh, name) == pytest.approx(min(3.0, want)), name
     assert TrainingSpec.from_record(spec.describe()) == spec
     older = {k: v for k, v in spec.describe().items() if k not in ("conditions", "fit", "held_out")}
-    assert TrainingSpec.from_record(older).conditions == 1.0  # records from before the field
+    assert TrainingSpec.from_record(older).conditions == (1.0,)  # records from before the field
+    assert TrainingSpec.from_record({**older, "conditions": 2.0}).conditions == (2.0,)  # records of one strength
     with pytest.raises(ConfigError, match="conditions"):
         TrainingSpec(conditions=-1.0)
+    with pytest.raises(ConfigError, match="conditions"):
+        TrainingSpec(conditions=())
+
+
+def test_sessions_cycle_through_several_conditions_and_keep_the_default_ones_names() -> None:
+    from perception.activity.training import TrainingSpec
+
+    kw = {"sessions": 4, "test_sessions": 4, "library_sessions": 6, "looks": ("polytunnel", "orchard")}
+    mixed, default = TrainingSpec(**kw, conditions=(1.0, 2.0)), TrainingSpec(**kw)
+    (fit, held_out), (default_fit, default_held_out) = mixed.split(), default.split()
+    library, default_library = fit[4:], default_fit[4:]
+    assert [s.conditions for s in fit[:4]] == [1.0] * 4  # the slowest digit: 4 sessions do not reach the second
+    assert [s.conditions for s in library] == [1.0, 2.0] * 3
+    assert {(s.look, s.conditions) for s in held_out} == {(lk, c) for lk in kw["looks"] for c in (1.0, 2.0)}
+    for ours, theirs in zip([*fit, *held_out], [*default_fit, *default_held_out], strict=True):
+        assert (ours.name == theirs.name) == (ours.conditions == 1.0)  # default-strength renders are reused
+        assert (ours.seed, ours.look, ours.start_within_m) == (theirs.seed, theirs.look, theirs.start_within_m)
+    assert {s.start_within_m for s in library if s.conditions == 2.0} == set(mixed.starts)
+    assert TrainingSpec.from_record(mixed.describe()) == mixed
+    assert default_library[1].render_config() != library[1].render_config()
 
 
 def test_the_shipped_model_has_its_undecided_band_and_says_how_it_was_chosen() -> None:
