@@ -92,8 +92,8 @@ def run(args: argparse.Namespace) -> int:
     validate_spec(EvaluationSpec(agent=agents[0], scenario=scenario, episode_s=args.shift_minutes * 60.0))
     out = args.out or Path("runs") / plain_name(args.name, "--name")
     check_writable_dir(out)  # before the library build and the episodes
-    execution = execution_from_args(args, default=default_jobs())  # Ray started or reached now: a bad address
-    # fails before the work
+    # Ray started or reached now: a bad address fails before the work
+    execution = execution_from_args(args, default=default_jobs())
     progress = not args.no_progress
     if args.camera_spacing != "visible":
         if "replay" not in sources:

@@ -82,8 +82,8 @@ SHIPPED_FAST_S = 0.5  # the shipped recipe's switch-detecting fast means (Window
 SHIPPED_NP_THRESHOLD = 0.3  # the shipped undecided band's lower end (TrainingSpec.np_threshold); how it was chosen:
 SHIPPED_NP_THRESHOLD_RULE = (
     "chosen by bfl:nearest dispatch latency on replay of the 6 held-out sessions, validation seeds (python -m "
-    "benchmarks.undecided), for the model of 2026-12-18 07:40 and kept since; a frame with P(picking) in (0.3, "
-    "threshold] is undecided")
+    "benchmarks.undecided), for the model of 2026-12-18 07:40 and kept since; a frame with P(picking) in "
+    f"({SHIPPED_NP_THRESHOLD:g}, threshold] is undecided")
 
 
 @dataclass(frozen=True)
@@ -127,8 +127,8 @@ class TrainingSpec:
 
     def __post_init__(self) -> None:
         check_weighting(self.weighting, "activity training")
-        if isinstance(self.conditions, int | float):
-            object.__setattr__(self, "conditions", (float(self.conditions),))
+        # one strength as a number, several as any sequence (a record's list): kept as a tuple of floats
+        object.__setattr__(self, "conditions", tuple(float(c) for c in np.atleast_1d(self.conditions)))
         if (isinstance(self.threshold, str) and self.threshold not in THRESHOLD_RULES) or \
                 (not isinstance(self.threshold, str) and not 0 < self.threshold < 1):
             raise ConfigError(f"activity training threshold {self.threshold!r}: a number in (0, 1) or one of "
@@ -218,7 +218,7 @@ class TrainingSpec:
                        library_sessions=record["library_sessions"], weighting=record["weighting"],
                        threshold=record["threshold"], np_threshold=record.get("np_threshold"),
                        max_iter=record["max_iter"], max_leaf_nodes=record["max_leaf_nodes"],
-                       conditions=tuple(np.atleast_1d(record.get("conditions", 1.0)).astype(float).tolist()))
+                       conditions=record.get("conditions", 1.0))
         except (KeyError, TypeError, ValueError, ConfigError) as exc:
             raise UserInputError(f"activity model training record is incomplete or invalid ({exc})") from None
         described = spec.describe()
