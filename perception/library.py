@@ -33,7 +33,7 @@ from harvestsim.names import check_plain_name, is_plain_name
 from harvestsim.parallel import Execution, run_jobs
 
 from .activity.default import classifier_fingerprint
-from .activity.scores import FlConfusion, fl_confusion
+from .activity.scores import DetectedShares, FlConfusion, detected_shares, fl_confusion
 from .attributes import ATTRIBUTE_ROLES
 from .calibration import Calibration, load_calibration
 from .detectors import DetectorSpec
@@ -367,6 +367,17 @@ def entries_confusion(entries: Sequence[LibraryEntry]) -> FlConfusion:
                         np.concatenate([e.mor_height.ravel() for e in entries]))
 
 
+def entries_detected_shares(entries: Sequence[LibraryEntry]) -> dict[str, DetectedShares]:
+    """Per sub-activity over the detected picker-frames: called right, undecided, unlabelled, wrong, right
+    without the undecided band (``activity.scores.detected_shares``; undecided = a perceived distribution but
+    no FL label)."""
+    if not entries:
+        return {}
+    cat = lambda get: np.concatenate([get(e).ravel() for e in entries])  # noqa: E731
+    seen = np.concatenate([np.isfinite(e.activity_proba.astype(np.float32)).all(axis=-1).ravel() for e in entries])
+    return detected_shares(cat(lambda e: e.gt_activity), cat(lambda e: e.fl), cat(lambda e: e.detected), seen)
+
+
 def library_confusion(name: str = DEFAULT_LIBRARY, root: str | Path | None = None) -> FlConfusion:
     """The named library's FL confusion per sub-activity and MOR-height band (built, else the shipped default)."""
     return entries_confusion(load_library_entries(name, root))
@@ -407,6 +418,7 @@ def library_info(root: str | Path | None = None) -> list[dict[str, Any]]:
                 "decided": labelled_share(gt, fl >= 0),
                 "fl_accuracy": float((fl[seen] == gt[seen]).mean()) if seen.any() else float("nan"),
                 "confusion": entries_confusion(entries),  # per sub-activity and MOR-height band
+                "detected_shares": entries_detected_shares(entries),  # undecided frames apart
                 "per_video": [video_row(e) for e in entries],
             }
         )

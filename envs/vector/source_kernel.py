@@ -10,6 +10,7 @@ import math
 import numpy as np
 from numba import njit
 
+from harvestsim.bfl import BFL_WINDOW, bfl_labels
 from harvestsim.observations import PICKING_CODE
 from perception.streams import BAND_EDGES_PX, PICKER_HEIGHT_M
 
@@ -27,7 +28,6 @@ BAND_LOW, BAND_HIGH = BAND_EDGES_PX
 # accumulator slots (acc): label counts, P labels before the collection frame, frames so far, the collection
 # frame, the packed 4-label BFL history, the BFL, the pending run (label, length)
 A_P, A_NP, A_BEFORE, A_OUT, A_KCOLL, A_HIST, A_BFL, A_PEND_V, A_PEND_N = range(N_ACC)
-BFL_WINDOW = 5
 
 
 def pack_history(labels: list[int]) -> int:
@@ -37,22 +37,19 @@ def pack_history(labels: list[int]) -> int:
 
 def _bfl_tables() -> tuple[np.ndarray, np.ndarray]:
     """For every packed history, label and run length 1..5: the packed history after the run and the BFL it leaves
-    (-1: every window of the run tied, the BFL keeps its value). ``harvestsim.bfl``'s rules: a 5-frame window,
-    strict majority of P over NP labels, ties keep the last BFL."""
+    (-1: no window of the run decided, the BFL keeps its value), computed by ``harvestsim.bfl.bfl_labels``, the
+    one implementation of the rule (after 5 equal labels the window holds only that label, so 5 lengths suffice)."""
     n_codes = 3 ** (BFL_WINDOW - 1)
     after = np.zeros((n_codes, 3, BFL_WINDOW), np.int64)
     bfl = np.full((n_codes, 3, BFL_WINDOW), -1, np.int64)
     for code in range(n_codes):
         start = [(code // 3**h) % 3 - 1 for h in range(BFL_WINDOW - 1)]
+        history = np.array(start, np.int8)
         for v in (-1, 0, 1):
-            hist, last = list(start), -1
+            labels = bfl_labels(np.full(BFL_WINDOW, v, np.int8), BFL_WINDOW, history=history)
             for take in range(1, BFL_WINDOW + 1):
-                votes = [*hist, v]
-                n_p, n_np = votes.count(1), votes.count(0)
-                if n_p != n_np:
-                    last = 1 if n_p > n_np else 0
-                hist = [*hist[1:], v]
-                after[code, v + 1, take - 1], bfl[code, v + 1, take - 1] = pack_history(hist), last
+                after[code, v + 1, take - 1] = pack_history([*start, *[v] * take][-(BFL_WINDOW - 1) :])
+                bfl[code, v + 1, take - 1] = labels[take - 1]
     return after, bfl
 
 

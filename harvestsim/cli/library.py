@@ -175,6 +175,11 @@ def run_info(args: argparse.Namespace) -> int:
             from perception.activity.scores import format_confusion
 
             print(format_confusion(r["confusion"], f"\n{r['library']}: FL per sub-activity and MOR-height band"))
+            if r.get("detected_shares"):
+                from perception.activity.scores import format_detected_shares
+
+                print(format_detected_shares(r["detected_shares"], f"\n{r['library']}: % of the detected "
+                                             "picker-frames per sub-activity (undecided: inside the undecided band)"))
             print(per_video_table(r["library"], r.get("per_video", [])))
     return 0
 

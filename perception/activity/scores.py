@@ -122,3 +122,49 @@ def format_confusion(conf: FlConfusion, title: str = "") -> str:
         bal += "; per band " + ", ".join(f"{b}: {_pct(conf.band_balanced[b])}" for b in bands)
     lines.append(bal)
     return "\n".join(lines)
+
+
+@dataclass(frozen=True)
+class DetectedShares:
+    """One sub-activity over the frames where the picker was detected: shares called right, undecided (P(picking)
+    inside the undecided band), without a label (no flow yet), called wrong, and right had the band been off
+    (an undecided frame is then NP: its P(picking) is below the threshold)."""
+
+    detected: int
+    right: float
+    undecided: float
+    unlabelled: float
+    wrong: float
+    right_without_band: float
+
+
+def detected_shares(gt_activity: np.ndarray, fl: np.ndarray, detected: np.ndarray,
+                    undecided: np.ndarray) -> dict[str, DetectedShares]:
+    """Per sub-activity :class:`DetectedShares`: the strict reading of the FL targets ("idle frames called NP"),
+    where a frame left undecided counts as not called, beside what the classifier itself says."""
+    codes, fl = np.asarray(gt_activity).ravel(), np.asarray(fl).ravel()
+    det, und = np.asarray(detected, bool).ravel(), np.asarray(undecided, bool).ravel() & (fl < 0)
+    out = {}
+    for c, name in enumerate(SUBACTIVITY_NAMES):
+        sel = det & (codes == c)
+        n = int(sel.sum())
+        if not n:
+            continue
+        want = 1 if c == _PICKING else 0
+        f, u = fl[sel], und[sel]
+        right, wrong = float((f == want).mean()), float(((f >= 0) & (f != want)).mean())
+        undecided, unlabelled = float(u.mean()), float(((f < 0) & ~u).mean())
+        without = float(((f == want) | (u & (want == 0))).mean())
+        out[name] = DetectedShares(n, right, undecided, unlabelled, wrong, without)
+    return out
+
+
+def format_detected_shares(shares: dict[str, DetectedShares], title: str = "") -> str:
+    """A readable table of :func:`detected_shares` (%)."""
+    lines = [title] if title else []
+    lines.append(f"{'sub-activity':<12}{'detected':>9}{'right':>7}{'undecided':>10}{'no label':>9}{'wrong':>7}"
+                 f"{'right without band':>20}")
+    for name, s in shares.items():
+        lines.append(f"{name:<12}{s.detected:>9}{_pct(s.right):>7}{_pct(s.undecided):>10}{_pct(s.unlabelled):>9}"
+                     f"{_pct(s.wrong):>7}{_pct(s.right_without_band):>20}")
+    return "\n".join(lines)

@@ -227,6 +227,23 @@ def test_library_entry_carries_the_activity_arrays(tiny_library) -> None:
     assert conf.per_activity["picking"].scored > 0 and set(conf.per_band) == {"<40", "40-100", ">100"}
 
 
+def test_detected_shares_count_undecided_frames_apart_and_as_np_without_the_band() -> None:
+    from perception.activity.scores import detected_shares
+
+    #            picking: right, undecided, wrong | idle: wrong, undecided, undetected, right, no label
+    codes = np.array([0, 0, 0, 1, 1, 1, 1, 1])
+    fl = np.array([1, -1, 0, 1, -1, -1, 0, -1])
+    detected = np.array([True, True, True, True, True, False, True, True])
+    undecided = np.array([False, True, False, False, True, True, False, False])  # a distribution, no label
+    shares = detected_shares(codes, fl, detected, undecided)
+    assert set(shares) == {"picking", "idle"}
+    pick, idle = shares["picking"], shares["idle"]
+    assert pick.detected == 3 and (pick.right, pick.undecided, pick.wrong, pick.unlabelled) == (1 / 3, 1 / 3, 1 / 3, 0)
+    assert pick.right_without_band == pick.right  # an undecided frame would be NP: still not picking
+    assert idle.detected == 4 and (idle.right, idle.undecided, idle.wrong, idle.unlabelled) == (0.25, 0.25, 0.25, 0.25)
+    assert idle.right_without_band == 0.5
+
+
 def test_cli_train_writes_a_model_that_loads(tmp_path: Path) -> None:
     from harvestsim.cli import main
 

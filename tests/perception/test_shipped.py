@@ -131,3 +131,10 @@ def test_library_info_prints_one_row_per_shipped_session(tmp_path: Path, capsys)
     assert len(rows) == DefaultLibrarySpec().sessions == len({r[0] for r in rows})
     for r in rows:  # picker-frames, then percentages (or "–" where a session has none of that sub-activity)
         assert int(r[1]) > 0 and all(v == "–" or 0.0 <= float(v) <= 100.0 for v in r[2:])
+    shares = out.split("% of the detected picker-frames per sub-activity")[1].split("default: per video")[0]
+    picking = next(line.split() for line in shares.splitlines() if line.startswith("picking"))
+    entries = shipped_entries()
+    det = np.concatenate([(e.detected & (e.gt_activity == 0)).ravel() for e in entries])
+    called_p = np.concatenate([(e.fl == 1).ravel() for e in entries])
+    assert int(picking[1]) == det.sum() and float(picking[2]) == round(100 * called_p[det].mean(), 1)
+    assert sum(float(v) for v in picking[2:6]) == pytest.approx(100.0, abs=0.3)  # right, undecided, none, wrong
