@@ -1,7 +1,8 @@
 """The undecided FL band: where to put the activity model's ``np_threshold``, chosen and tested on dispatch latency.
 
-Run: ``.venv/bin/python -m benchmarks.undecided [--candidates none,0.6,0.5,0.4,0.3,0.2,0.1] [--episodes 400]`` (about
-20 min on 2 cores the first time, 15 min once the held-out sessions are perceived; a progress bar per condition).
+Run: ``.venv/bin/python -m benchmarks.undecided [--candidates none,0.6,0.5,0.4,0.3,0.2,0.1,0.05]
+[--episodes 400]`` (about 25 min on 2 cores, measured 2026-12-18; a progress bar per
+condition).
 
 A frame whose P(picking) lies between ``np_threshold`` and the model's threshold is neither P nor NP: its FL is
 missing, it casts no BFL vote, and the BFL keeps its decision (``harvestsim.bfl``). The band is a hysteresis: a
@@ -166,7 +167,7 @@ def _fmt(v) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--candidates", type=_candidates, default=_candidates("none,0.6,0.5,0.4,0.3,0.2,0.1"),
+    parser.add_argument("--candidates", type=_candidates, default=_candidates("none,0.6,0.5,0.4,0.3,0.2,0.1,0.05"),
                         help="np_threshold values, comma-separated (none = no band, always included)")
     parser.add_argument("--episodes", type=int, default=400, help="paired seeds per condition")
     parser.add_argument("--select-seed", type=int, default=100_000, help="first validation seed of the selection")

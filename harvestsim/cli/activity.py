@@ -53,9 +53,9 @@ def register(sub) -> None:
                    help="P(picking) threshold: a number in (0, 1), cv (best out-of-fold balanced accuracy, 3 folds "
                         "by session; default, as shipped) or cv-pick-idle (out-of-fold picking and idle accuracies "
                         "equal)")
-    p.add_argument("--np-threshold", type=_np_threshold, default=0.3,
+    p.add_argument("--np-threshold", type=_np_threshold, default=0.1,
                    help="NP only when P(picking) <= this; between it and --threshold a frame is undecided (FL "
-                        "missing, no BFL vote). Default 0.3, as shipped: chosen by dispatch latency on the held-out "
+                        "missing, no BFL vote). Default 0.1, as shipped: chosen by dispatch latency on the held-out "
                         "sessions (python -m benchmarks.undecided); none = no undecided band")
     p.add_argument("--max-iter", type=positive_int, default=200,
                    help="boosting rounds of the estimator (default 200, as shipped)")

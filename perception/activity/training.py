@@ -79,11 +79,11 @@ class SessionSpec:
 TEST_SEED_OFFSET = 1000  # held-out sessions use world seeds seed + 1000 + k: never the fitted ones
 MANUAL_SEED_OFFSET = 500  # sessions without robots: seeds seed + 500 + k (held out: seed + 1500 + k)
 SHIPPED_FAST_S = 0.5  # the shipped recipe's switch-detecting fast means (WindowConfig.fast_s), in s
-SHIPPED_NP_THRESHOLD = 0.3  # the shipped undecided band's lower end (TrainingSpec.np_threshold); how it was chosen:
+SHIPPED_NP_THRESHOLD = 0.1  # the shipped undecided band's lower end (TrainingSpec.np_threshold); how it was chosen:
 SHIPPED_NP_THRESHOLD_RULE = (
     "chosen by bfl:nearest dispatch latency on replay of the 6 held-out sessions, validation seeds (python -m "
-    "benchmarks.undecided), for the model of 2026-12-18 07:40 and kept since; a frame with P(picking) in "
-    f"({SHIPPED_NP_THRESHOLD:g}, threshold] is undecided")
+    "benchmarks.undecided), for the trees fitted on mixed light and camera conditions (2026-12-18 12:20; 0.3 "
+    f"before, for the model of 07:40); a frame with P(picking) in ({SHIPPED_NP_THRESHOLD:g}, threshold] is undecided")
 
 
 @dataclass(frozen=True)
@@ -119,7 +119,7 @@ class TrainingSpec:
     threshold: float | str = "cv"  # P(picking) threshold, or the rule choosing it (THRESHOLD_RULES); shipped: cv
     max_iter: int = 200  # boosting rounds of the estimator (ActivityClassifier); shipped: 200
     max_leaf_nodes: int = 16  # leaves per tree; shipped: 16
-    # NP only when P(picking) <= it, undecided between it and the threshold (None: no undecided band); shipped: 0.3
+    # NP only when P(picking) <= it, undecided between it and the threshold (None: no undecided band); shipped: 0.1
     np_threshold: float | None = None
     # light, camera and weather challenge strengths the sessions cycle through (SessionSpec.conditions); a number
     # means that one strength. Shipped: (1, 2): half the library-like and held-out sessions under doubled challenges
