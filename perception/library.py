@@ -373,9 +373,9 @@ def entries_detected_shares(entries: Sequence[LibraryEntry]) -> dict[str, Detect
     no FL label)."""
     if not entries:
         return {}
-    cat = lambda get: np.concatenate([get(e).ravel() for e in entries])  # noqa: E731
+    gt, fl, det = (np.concatenate([getattr(e, k).ravel() for e in entries]) for k in ("gt_activity", "fl", "detected"))
     seen = np.concatenate([np.isfinite(e.activity_proba.astype(np.float32)).all(axis=-1).ravel() for e in entries])
-    return detected_shares(cat(lambda e: e.gt_activity), cat(lambda e: e.fl), cat(lambda e: e.detected), seen)
+    return detected_shares(gt, fl, det, seen)
 
 
 def library_confusion(name: str = DEFAULT_LIBRARY, root: str | Path | None = None) -> FlConfusion:
